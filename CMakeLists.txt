@@ -1,0 +1,21 @@
+cmake_minimum_required(VERSION 3.0.2)
+project(apf_explorer)
+
+find_package(catkin REQUIRED)
+catkin_python_setup()
+catkin_package()
+
+# Node executables (thin: import apf_explorer.<role>.node and run main()).
+catkin_install_python(PROGRAMS
+  nodes/sim
+  nodes/odometry
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+install(DIRECTORY launch config urdf worlds rviz
+  DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  # Launch files are checked by test/integration (pytest, driving roslaunch); the
+  # ROS-free cores by test/unit. Both run from `make test`.
+endif()

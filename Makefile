@@ -1,0 +1,65 @@
+# apf_explorer: every target does its own set-up, idempotently.
+#   make demo   set up, then run the demo (headless)
+#   make test   set up, then run every test (pytest on cores, integration on the sim)
+#   make bench  set up, then run the benchmarks
+#   make setup  only the set-up: apt packages, .venv, catkin workspace
+# Manual use afterwards:  source env.sh  (then roslaunch apf_explorer ...)
+
+SHELL := /bin/bash
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+VENV := $(ROOT)/.venv
+WS := $(ROOT)/.ws
+STAMPS := $(ROOT)/.stamps
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+APT_PACKAGES := ros-core python3-rospy python3-tf2-ros python3-sensor-msgs python3-nav-msgs \
+  python3-visualization-msgs python3-rostest catkin ros-robot-state-publisher python3-std-srvs \
+  python3-std-msgs python3-geometry-msgs python3-rosgraph-msgs python3-rosbag python3-roslaunch \
+  python3-venv python3-setuptools rosbash xvfb
+
+PKG_SOURCES := CMakeLists.txt package.xml setup.py $(wildcard nodes/*)
+
+.PHONY: all setup demo test test-unit test-integration bench clean
+
+all: setup
+
+setup: $(STAMPS)/apt $(STAMPS)/venv $(STAMPS)/ws
+
+$(STAMPS)/apt: Makefile
+	@mkdir -p $(STAMPS)
+	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "apt: installing $$missing"; \
+	  $(SUDO) apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q --no-install-recommends $$missing; \
+	fi
+	@touch $@
+
+$(STAMPS)/venv: requirements.txt $(STAMPS)/apt
+	@[ -x $(VENV)/bin/python ] || /usr/bin/python3 -m venv --system-site-packages $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }; test $${PIPESTATUS[0]} -eq 0
+	@touch $@
+
+$(STAMPS)/ws: $(PKG_SOURCES) $(STAMPS)/apt
+	@mkdir -p $(WS)/src
+	@ln -sfn $(ROOT) $(WS)/src/apf_explorer
+	cd $(WS) && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=OFF > $(WS)/catkin_make.log 2>&1 \
+	  || { tail -30 $(WS)/catkin_make.log; exit 1; }
+	@touch $@
+
+demo: setup
+	@source $(ROOT)/env.sh && python3 -m apf_explorer.demo $(DEMO_ARGS)
+
+test: test-unit test-integration
+
+test-unit: setup
+	@source $(ROOT)/env.sh && python3 -m pytest -q test/unit
+
+test-integration: setup
+	@source $(ROOT)/env.sh && python3 -m pytest -q test/integration
+
+bench: setup
+	@source $(ROOT)/env.sh && for b in bench/*; do [ -x "$$b" ] && { echo "== $$b"; "$$b" || exit 1; }; done; true
+
+clean:
+	rm -rf $(WS) $(STAMPS)

@@ -1,0 +1,17 @@
+from setuptools import setup
+from catkin_pkg.python_setup import generate_distutils_setup
+
+# packages= is not recursive: list every sub-package.
+setup(**generate_distutils_setup(
+    packages=[
+        'apf_explorer',
+        'apf_explorer.sim',
+        'apf_explorer.odometry',
+        'apf_explorer.vision',
+        'apf_explorer.navigation',
+        'apf_explorer.mapping',
+        'apf_explorer.analysis',
+        'apf_explorer.testing',
+    ],
+    package_dir={'': 'src'},
+))
