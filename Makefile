@@ -8,7 +8,10 @@
 SHELL := /bin/bash
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 VENV := $(ROOT)/.venv
-WS := $(ROOT)/.ws
+# The catkin workspace lives outside the package tree (rosrun searches the package
+# folder recursively and would find the workspace's copies of every node), in the
+# user's cache, one per clone; env.sh computes the same path.
+WS := $(shell bash -c 'source $(ROOT)/env.sh --print-ws')
 STAMPS := $(ROOT)/.stamps
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
@@ -43,6 +46,7 @@ $(STAMPS)/venv: requirements.txt $(STAMPS)/apt
 $(STAMPS)/ws: $(PKG_SOURCES) $(STAMPS)/apt
 	@mkdir -p $(WS)/src
 	@ln -sfn $(ROOT) $(WS)/src/apf_explorer
+	@rm -rf $(ROOT)/.ws
 	cd $(WS) && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=OFF > $(WS)/catkin_make.log 2>&1 \
 	  || { tail -30 $(WS)/catkin_make.log; exit 1; }
 	@touch $@

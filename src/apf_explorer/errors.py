@@ -1,4 +1,5 @@
 """User-facing errors and the one-line exit used by every node and tool."""
+import os
 import sys
 
 
@@ -16,6 +17,10 @@ def run_main(main, prog):
         status = main()
     except UserError as err:
         sys.stderr.write("%s: error: %s\n" % (prog, err))
+        sys.exit(2)
+    except ConnectionRefusedError:
+        sys.stderr.write("%s: error: cannot reach the ROS master at %s (is roscore running?)\n"
+                         % (prog, os.environ.get("ROS_MASTER_URI", "http://localhost:11311")))
         sys.exit(2)
     except KeyboardInterrupt:
         sys.exit(130)

@@ -1,0 +1,51 @@
+# Simulator node (~params of /sim), standing in for Gazebo and its plugins.
+physics_dt: 0.001          # [s] physics step (Gazebo's 1 ms)
+clock_rate: 400.0          # [Hz sim] /clock publication; the 200 and 100 Hz loops wake on it
+real_time_factor: 1.0      # pacing: 1 real time, 0 as fast as possible, 2 twice as fast
+gui: false                 # PyBullet window (needs a display)
+seed: 0                    # noise seed (lidar, imu)
+world_frame: map           # frame of /sim/world_markers and ground truth (world == map at start)
+base_frame: robot_footprint
+
+# Spawn pose (launch args x y yaw); the base of the mission is the origin.
+x: 0.0                     # [m]
+y: 0.0                     # [m]
+yaw: 0.0                   # [rad]
+
+# Publication rates in simulated time
+encoder_rate: 200.0        # [Hz] /diff_wheels/vel (the odometry samples at 200 Hz)
+joint_states_rate: 50.0    # [Hz] /joint_states (joint_state_controller)
+ground_truth_rate: 100.0   # [Hz] /ground_truth/odom (p3d plugin)
+imu_rate: 150.0            # [Hz] /imu
+scan_rate: 40.0            # [Hz] /scan
+camera_rate: 10.0          # [Hz] /camera/* (rendered only while someone subscribes)
+contacts_rate: 10.0        # [Hz] /sim/contacts
+
+# Hokuyo lidar (original: 720 rays over -1.57..1.57, 0.10..30 m, noise sd 0.01)
+lidar_samples: 720
+lidar_angle_min: -1.57     # [rad]
+lidar_angle_max: 1.57      # [rad]
+lidar_range_min: 0.10      # [m]
+lidar_range_max: 30.0      # [m]
+lidar_noise_sd: 0.01       # [m] Gaussian
+
+# IMU noise (off by default; the fault-injection tests switch it on)
+imu_gyro_noise_sd: 0.0     # [rad/s]
+imu_accel_noise_sd: 0.0    # [m/s^2]
+imu_yaw_noise_sd: 0.0      # [rad] white noise on the reported yaw
+imu_yaw_drift_rate: 0.0    # [rad/s] constant drift of the reported yaw
+
+# RGB-D camera (original: 640 x 480, horizontal FOV 1.047 rad, clip 0.1..20)
+camera_width: 640          # [px]
+camera_height: 480         # [px]
+camera_hfov: 1.047         # [rad]
+camera_near: 0.1           # [m]
+camera_far: 20.0           # [m]
+
+# True robot geometry, to reproduce systematic odometry errors on purpose (report ch. 4,
+# UMBmark). 0 = nominal (the URDF's: separation 0.4 m, radii 0.1 m). The odometry keeps
+# using the nominal values of config/odometry.yaml.
+true_wheel_separation: 0.0 # [m]
+true_left_wheel_radius: 0.0  # [m]
+true_right_wheel_radius: 0.0 # [m]
+wheel_friction: 1.0        # lateral friction coefficient of the driven wheels

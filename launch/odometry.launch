@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<!-- Wheel-encoder (+ IMU yaw) odometry: /diff_wheels/vel, /imu -> /odom, tf odom -> robot_footprint.
+     roslaunch apf_explorer odometry.launch [odometry:=imu|passive] [calibration_file:=/abs/path.yaml] -->
+<launch>
+  <arg name="odometry" default="imu"
+       doc="yaw source: imu (yaw from the /imu orientation, as the report) or passive (wheel encoders only)"/>
+  <arg name="calibration_file" default=""
+       doc="absolute path of a UMBmark calibration YAML (apf_explorer.odometry.umbmark); empty = none"/>
+  <arg name="use_sim_time" default="true"
+       doc="run on simulated time (/clock from the simulator)"/>
+
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+
+  <node pkg="apf_explorer" type="odometry" name="odometry" output="screen">
+    <rosparam command="load" file="$(find apf_explorer)/config/odometry.yaml"/>
+    <param name="yaw_source" value="imu" if="$(eval odometry == 'imu')"/>
+    <param name="yaw_source" value="encoders" if="$(eval odometry == 'passive')"/>
+    <!-- Anything else reaches the node unchanged and is refused there with one line. -->
+    <param name="yaw_source" value="$(arg odometry)"
+           unless="$(eval odometry in ('imu', 'passive'))"/>
+    <param name="calibration_file" type="str" value="$(arg calibration_file)"/>
+  </node>
+</launch>

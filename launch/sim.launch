@@ -1,0 +1,33 @@
+<launch>
+  <!-- The simulated world and robot: PyBullet standing in for Gazebo and its plugins. -->
+  <arg name="world" default="$(find apf_explorer)/worlds/rooms.world"
+       doc="SDF .world file to load (the subset documented in worlds/README.md)"/>
+  <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
+  <arg name="x" default="0.0" doc="spawn x [m] in the world frame"/>
+  <arg name="y" default="0.0" doc="spawn y [m] in the world frame"/>
+  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="real_time_factor" default="1.0"
+       doc="pacing: 1 real time, 0 as fast as the machine can, 3 three times real time"/>
+  <arg name="seed" default="0" doc="sensor noise seed"/>
+  <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
+       doc="simulator parameters file"/>
+
+  <param name="/use_sim_time" value="true"/>
+  <include file="$(find apf_explorer)/launch/robot_description.launch"/>
+
+  <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
+    <param name="publish_frequency" value="50.0"/>
+  </node>
+
+  <node pkg="apf_explorer" type="sim" name="sim" output="screen" required="true">
+    <rosparam command="load" file="$(arg sim_config)"/>
+    <rosparam command="load" file="$(find apf_explorer)/config/controllers.yaml"/>
+    <param name="world" value="$(arg world)"/>
+    <param name="gui" value="$(arg gui)"/>
+    <param name="x" value="$(arg x)"/>
+    <param name="y" value="$(arg y)"/>
+    <param name="yaw" value="$(arg yaw)"/>
+    <param name="real_time_factor" value="$(arg real_time_factor)"/>
+    <param name="seed" value="$(arg seed)"/>
+  </node>
+</launch>

@@ -1,0 +1,107 @@
+"""`make demo`: start the simulation headless on a private master, drive a scripted
+motion with wheel commands, and print what was measured in simulated time.
+
+Until the navigation node exists this is the demo of the simulator: distance driven by
+ground truth, every sensor's rate, the real-time factor and the contact count.
+"""
+import argparse
+import math
+import sys
+import time
+
+from apf_explorer.errors import UserError, run_main
+from apf_explorer.testing.rosenv import RosEnv
+
+# (label, left [rad/s], right [rad/s], duration [s simulated])
+SCRIPT = [
+    ("forward", 5.0, 5.0, 4.0),
+    ("turn left", -2.0, 2.0, math.pi / 2),
+    ("forward", 5.0, 5.0, 2.0),
+    ("stop", 0.0, 0.0, 1.0),
+]
+
+TOPICS = [  # (topic, type name, nominal rate [Hz])
+    ("/diff_wheels/vel", "std_msgs/Float32MultiArray", 200.0),
+    ("/imu", "sensor_msgs/Imu", 150.0),
+    ("/ground_truth/odom", "nav_msgs/Odometry", 100.0),
+    ("/joint_states", "sensor_msgs/JointState", 50.0),
+    ("/scan", "sensor_msgs/LaserScan", 40.0),
+    ("/camera/rgb/image_raw", "sensor_msgs/Image", 10.0),
+    ("/camera/rgb/camera_info", "sensor_msgs/CameraInfo", 10.0),
+]
+
+
+def _msg_class(type_name):
+    import roslib.message
+    return roslib.message.get_message_class(type_name)
+
+
+def path_length(points):
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
+
+
+def run_demo(real_time_factor, world):
+    import rospy
+    from std_msgs.msg import Float64, UInt32
+    from apf_explorer.testing.probe import TopicLog, WheelCommander, rate_of, wait_until
+
+    with RosEnv() as env:
+        launch_args = {"real_time_factor": real_time_factor}
+        if world:
+            launch_args["world"] = world
+        launch = env.launch("sim.launch", **launch_args)
+        rospy.init_node("apf_demo", anonymous=True, disable_signals=True)
+        logs = {topic: TopicLog(topic, _msg_class(kind)) for topic, kind, _ in TOPICS}
+        rtf = TopicLog("/sim/real_time_factor", Float64)
+        contacts = TopicLog("/sim/contacts", UInt32)
+        wheels = WheelCommander()
+        print("demo: starting the simulator (log in %s)" % env.home)
+        try:
+            wait_until(lambda: launch.poll() is not None or
+                       (rospy.get_time() > 0.5 and wheels.connected()), 120.0,
+                       "the simulator to start")
+        except TimeoutError as err:
+            raise UserError(str(err))
+        if launch.poll() is not None:
+            raise UserError("the simulator exited with status %s; see %s"
+                            % (launch.returncode, launch.log_path))
+        for log in logs.values():
+            log.clear()
+        wall0, sim0 = time.monotonic(), rospy.get_time()
+        for label, left, right, duration in SCRIPT:
+            print("demo: %-10s wheels %+.1f %+.1f rad/s for %.2f s" % (label, left, right, duration))
+            wheels.hold(left, right, duration)
+        wall, sim = time.monotonic() - wall0, rospy.get_time() - sim0
+        gt = [(m.pose.pose.position.x, m.pose.pose.position.y)
+              for m in logs["/ground_truth/odom"].messages()]
+        last = logs["/ground_truth/odom"].last
+        yaw = 2 * math.atan2(last.pose.pose.orientation.z, last.pose.pose.orientation.w)
+        print()
+        print("Measured over %.2f s of simulated time (%.2f s wall, real-time factor %.2f):"
+              % (sim, wall, sim / wall))
+        print("  distance driven (ground truth)  %.3f m" % path_length(gt))
+        print("  final pose (ground truth)       x %.3f m  y %.3f m  yaw %.3f rad"
+              % (gt[-1][0], gt[-1][1], yaw))
+        print("  contacts with obstacles         %d" % (contacts.last.data if contacts.last else 0))
+        print("  sim's own real-time factor      %.2f (last simulated second)"
+              % (rtf.last.data if rtf.last else float("nan")))
+        print("  %-28s %10s %10s" % ("topic", "rate [Hz]", "nominal"))
+        for topic, _, nominal in TOPICS:
+            rate = rate_of(logs[topic].stamps() if topic != "/diff_wheels/vel"
+                           else logs[topic].times())
+            print("  %-28s %10s %10.0f" % (topic, "%.1f" % rate if rate else "none", nominal))
+        rospy.signal_shutdown("demo done")
+    return 0
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--real-time-factor", type=float, default=0.0,
+                        help="sim pacing: 0 as fast as possible (default), 1 real time")
+    parser.add_argument("--world", default="", help="SDF world file (default: the rooms)")
+    args = parser.parse_args(argv)
+    run_main(lambda: run_demo(args.real_time_factor, args.world), "demo")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,311 @@
+"""The ``odometry`` node: wheel encoders (+ IMU yaw) -> /odom and tf odom -> base frame.
+
+Technical report chapter 4: a periodic task (200 Hz in simulated time) that maps the
+wheel speeds of ``diff_wheels/vel`` to (v, w) with eqs. (1)-(2), integrates them with
+second-order Runge-Kutta, eqs. (8)-(10), from the initial pose (11)-(13), taking the
+yaw from ``imu`` (the report's final design) or from the encoders alone (passive
+odometry). The maths lives in :mod:`apf_explorer.odometry.integrator`; this module only
+does ROS I/O, timing and parameter checking.
+
+Topics (relative names; the launch file runs the node in the root namespace):
+
+- subscribes ``diff_wheels/vel`` (std_msgs/Float32MultiArray, [left, right] rad/s),
+  ``imu`` (sensor_msgs/Imu, only its orientation is used);
+- publishes ``odom`` (nav_msgs/Odometry; REP 105: pose in ``~odom_frame``, twist in
+  ``~base_frame``) and the tf ``~odom_frame -> ~base_frame``, same stamp, every cycle.
+"""
+import math
+import os
+import threading
+
+import rospy
+import tf2_ros
+from geometry_msgs.msg import TransformStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float32MultiArray
+
+from apf_explorer import params
+from apf_explorer.errors import run_main
+from apf_explorer.odometry.integrator import (YAW_SOURCES, OdometryIntegrator,
+                                              yaw_from_quaternion)
+from apf_explorer.odometry.umbmark import (CALIBRATION_KEYS, FACTOR_MAX, FACTOR_MIN,
+                                           load_calibration_yaml)
+
+PROG = 'odometry'
+
+# Keyword arguments of OdometryIntegrator that come straight from parameters.
+_INTEGRATOR_KEYS = (
+    'wheel_radius', 'wheel_separation', 'wheelbase_factor', 'left_radius_factor',
+    'right_radius_factor', 'initial_x', 'initial_y', 'initial_yaw', 'yaw_source',
+    'cov_initial_xy', 'cov_initial_yaw', 'cov_k_distance', 'cov_k_angle',
+    'cov_imu_yaw_rate', 'twist_var_v', 'twist_var_w')
+
+
+def _frame(get_param, name, default):
+    value = params.checked(get_param, name, default, str)
+    if not value or value.startswith('/') or value.strip() != value:
+        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
+                                "leading '/', no spaces)" % (name, value))
+    return value
+
+
+def read_params(get_param):
+    """Read and check every private parameter with ``get_param(name, default)``.
+
+    Returns a dict keyed by the parameter names without '~'. Raises
+    :class:`apf_explorer.params.ParamError` or
+    :class:`apf_explorer.odometry.umbmark.CalibrationError` (both UserErrors) with one
+    line naming the culprit. Needs no ROS master when ``get_param`` is a plain function.
+    """
+    p = {}
+    p['rate'] = params.positive(get_param, '~rate', 200.0)
+    p['yaw_source'] = params.checked(get_param, '~yaw_source', 'imu', str,
+                                     choices=YAW_SOURCES)
+    p['wheel_radius'] = params.positive(get_param, '~wheel_radius', 0.1)
+    p['wheel_separation'] = params.positive(get_param, '~wheel_separation', 0.4)
+    for key in CALIBRATION_KEYS:
+        p[key] = params.checked(get_param, '~' + key, 1.0, float,
+                                minimum=FACTOR_MIN, maximum=FACTOR_MAX)
+    p['calibration_file'] = params.checked(get_param, '~calibration_file', '', str).strip()
+    p['initial_x'] = params.checked(get_param, '~initial_x', 0.0)
+    p['initial_y'] = params.checked(get_param, '~initial_y', 0.0)
+    p['initial_yaw'] = params.checked(get_param, '~initial_yaw', 0.0,
+                                      minimum=-2.0 * math.pi, maximum=2.0 * math.pi)
+    p['odom_frame'] = _frame(get_param, '~odom_frame', 'odom')
+    p['base_frame'] = _frame(get_param, '~base_frame', 'robot_footprint')
+    if p['odom_frame'] == p['base_frame']:
+        raise params.ParamError("parameters ~odom_frame and ~base_frame are both %r: they "
+                                "must differ" % p['odom_frame'])
+    p['stale_timeout'] = params.positive(get_param, '~stale_timeout', 0.2)
+    p['warn_period'] = params.positive(get_param, '~warn_period', 2.0)
+    for key, default in (('cov_initial_xy', 1e-6), ('cov_initial_yaw', 1e-6),
+                         ('cov_k_distance', 1e-3), ('cov_k_angle', 2e-3),
+                         ('cov_imu_yaw_rate', 1e-6), ('twist_var_v', 1e-4),
+                         ('twist_var_w', 1e-3)):
+        p[key] = params.checked(get_param, '~' + key, default, float, minimum=0.0)
+    if p['calibration_file']:
+        p.update(load_calibration_yaml(os.path.expanduser(p['calibration_file'])))
+    return p
+
+
+class OdometryNode(object):
+    """Wheel-encoder (+ IMU yaw) odometry, report chapter 4.
+
+    Private parameters (defaults; the same list, with units, in config/odometry.yaml):
+
+    - ``~rate`` [Hz] 200.0: loop rate in simulated time; Ts is the measured time
+      between iterations, so a skipped tick is integrated over 2/rate.
+    - ``~yaw_source`` 'imu': 'imu' (yaw from the IMU orientation, relative to the first
+      IMU message, plus initial_yaw) or 'encoders' (passive odometry, eq. 10).
+    - ``~wheel_radius`` [m] 0.1, ``~wheel_separation`` [m] 0.4: nominal, from the URDF.
+    - ``~wheelbase_factor`` 1.0 (E_b), ``~left_radius_factor`` 1.0 (c_L),
+      ``~right_radius_factor`` 1.0 (c_R): UMBmark corrections, each in [0.5, 2].
+    - ``~calibration_file`` '': YAML written by umbmark.write_calibration_yaml; when
+      set, its three factors replace the three parameters above.
+    - ``~initial_x`` [m] 0.0, ``~initial_y`` [m] 0.0, ``~initial_yaw`` [rad] 0.0.
+    - ``~odom_frame`` 'odom', ``~base_frame`` 'robot_footprint'.
+    - ``~stale_timeout`` [s] 0.2: no encoder (or, with yaw_source imu, IMU) message for
+      this long in simulated time holds the pose.
+    - ``~warn_period`` [s] 2.0: throttle period of the repeated warnings.
+    - Covariance: ``~cov_initial_xy`` [m^2] 1e-6, ``~cov_initial_yaw`` [rad^2] 1e-6,
+      ``~cov_k_distance`` [m^2/m] 1e-3, ``~cov_k_angle`` [rad^2/rad] 2e-3 (encoders),
+      ``~cov_imu_yaw_rate`` [rad^2/s] 1e-6 (imu), ``~twist_var_v`` [(m/s)^2] 1e-4,
+      ``~twist_var_w`` [(rad/s)^2] 1e-3 (model: OdometryIntegrator's docstring).
+
+    Behaviour: nothing is published before the first encoder message (and, with the
+    IMU as yaw source, the first IMU message). Stale input holds the pose and publishes
+    it with zero twist. Malformed messages (fewer than 2 values, NaN/inf, a zero or
+    non-finite quaternion) are dropped with a throttled warning. If simulated time
+    goes backwards (/gazebo/reset_simulation) the state returns to the initial pose,
+    the IMU reference is re-taken from the next IMU message and the node goes on.
+    """
+
+    def __init__(self, get_param=None):
+        cfg = read_params(get_param or rospy.get_param)
+        self.cfg = cfg
+        self.rate = cfg['rate']
+        self.stale_timeout = rospy.Duration.from_sec(cfg['stale_timeout'])
+        self.warn_period = cfg['warn_period']
+        self.use_imu = cfg['yaw_source'] == 'imu'
+        self.integrator = OdometryIntegrator(**{k: cfg[k] for k in _INTEGRATOR_KEYS})
+
+        # Inputs, written by the callbacks and read by the loop under this one lock.
+        self._lock = threading.Lock()
+        self._wheels = None          # (w_left, w_right) [rad/s], latest valid message
+        self._wheels_stamp = None    # rospy.Time of its arrival (simulated)
+        self._imu_yaw = None         # latest raw IMU yaw [rad]
+        self._imu_stamp = None
+        self._imu_first_yaw = None   # raw yaw of the first IMU message since (re)start
+        self._last_time = None       # time of the previous loop iteration
+
+        # Messages built once and refilled every cycle.
+        self._odom = Odometry()
+        self._odom.header.frame_id = cfg['odom_frame']
+        self._odom.child_frame_id = cfg['base_frame']
+        self._pose_cov = self.integrator.pose_covariance()
+        self._odom.pose.covariance = self._pose_cov
+        self._odom.twist.covariance = self.integrator.twist_covariance()
+        self._tf = TransformStamped()
+        self._tf.header.frame_id = cfg['odom_frame']
+        self._tf.child_frame_id = cfg['base_frame']
+        self._tf_list = [self._tf]
+
+        self._odom_pub = rospy.Publisher('odom', Odometry, queue_size=10)
+        self._tf_broadcaster = tf2_ros.TransformBroadcaster()
+        self._wheels_sub = rospy.Subscriber('diff_wheels/vel', Float32MultiArray,
+                                            self._on_wheels, queue_size=10,
+                                            tcp_nodelay=True)
+        self._imu_sub = None
+        if self.use_imu:
+            self._imu_sub = rospy.Subscriber('imu', Imu, self._on_imu, queue_size=10,
+                                             tcp_nodelay=True)
+        rospy.loginfo("odometry: %.0f Hz, yaw from %s, wheel radius %.4f m (L x%.4f, "
+                      "R x%.4f), wheelbase %.4f m (x%.4f)%s",
+                      self.rate, cfg['yaw_source'], cfg['wheel_radius'],
+                      cfg['left_radius_factor'], cfg['right_radius_factor'],
+                      cfg['wheel_separation'], cfg['wheelbase_factor'],
+                      ", calibration %s" % cfg['calibration_file']
+                      if cfg['calibration_file'] else "")
+
+    # -- callbacks -----------------------------------------------------------------
+    def _on_wheels(self, msg):
+        data = msg.data
+        if len(data) < 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
+            rospy.logwarn_throttle(self.warn_period, "odometry: dropping malformed "
+                                   "diff_wheels/vel message %r (need finite [left, right] "
+                                   "rad/s)" % (tuple(data[:4]),))
+            return
+        now = rospy.Time.now()
+        with self._lock:
+            self._wheels = (float(data[0]), float(data[1]))
+            self._wheels_stamp = now
+
+    def _on_imu(self, msg):
+        q = msg.orientation
+        norm2 = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
+        if not (math.isfinite(norm2) and norm2 > 1e-12):
+            rospy.logwarn_throttle(self.warn_period, "odometry: dropping imu message "
+                                   "with an invalid orientation quaternion")
+            return
+        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        now = rospy.Time.now()
+        with self._lock:
+            self._imu_yaw = yaw
+            self._imu_stamp = now
+            if self._imu_first_yaw is None:
+                self._imu_first_yaw = yaw
+
+    # -- loop ----------------------------------------------------------------------
+    def reset(self, reason):
+        """Back to the initial pose; wait for fresh inputs and a new IMU reference."""
+        with self._lock:
+            self._wheels = self._wheels_stamp = None
+            self._imu_yaw = self._imu_stamp = self._imu_first_yaw = None
+            self._last_time = None
+            self.integrator.reset()
+        rospy.loginfo("odometry: %s: reset to the initial pose (%.3f, %.3f, %.3f)",
+                      reason, self.integrator.initial_x, self.integrator.initial_y,
+                      self.integrator.initial_yaw)
+
+    def update(self, now):
+        """One cycle at time ``now`` (rospy.Time): integrate if possible, then publish."""
+        with self._lock:
+            last = self._last_time
+            if last is not None and now < last:
+                jumped = True
+            else:
+                jumped = False
+                self._last_time = now
+                wheels, wheels_stamp = self._wheels, self._wheels_stamp
+                imu_yaw, imu_stamp = self._imu_yaw, self._imu_stamp
+                imu_first = self._imu_first_yaw
+        if jumped:
+            self.reset("simulated time moved backwards (%.3f s -> %.3f s)"
+                       % (last.to_sec(), now.to_sec()))
+            return False
+        if wheels is None:
+            rospy.loginfo_throttle(self.warn_period,
+                                   "odometry: waiting for the first diff_wheels/vel message")
+            return False
+        integ = self.integrator
+        if self.use_imu:
+            if imu_yaw is None:
+                rospy.logwarn_throttle(self.warn_period, "odometry: yaw_source is imu but "
+                                       "no imu message has arrived yet: waiting")
+                return False
+            if integ.imu_reference is None:
+                integ.set_imu_reference(imu_first)
+        if last is None:
+            dt = 0.0
+        else:
+            dt = (now - last).to_sec()
+            if dt <= 0.0:
+                return False   # the clock has not moved: nothing new to stamp
+        stale = now - wheels_stamp > self.stale_timeout
+        if self.use_imu and now - imu_stamp > self.stale_timeout:
+            stale = True
+            rospy.logwarn_throttle(self.warn_period, "odometry: no imu message for %.3f s: "
+                                   "holding the pose" % (now - imu_stamp).to_sec())
+        if now - wheels_stamp > self.stale_timeout:
+            rospy.logwarn_throttle(self.warn_period, "odometry: no diff_wheels/vel message "
+                                   "for %.3f s: holding the pose"
+                                   % (now - wheels_stamp).to_sec())
+        if stale:
+            integ.hold()
+        else:
+            integ.step(wheels[0], wheels[1], dt, imu_yaw if self.use_imu else None)
+        self.publish(now)
+        return True
+
+    def publish(self, stamp):
+        """Fill the pre-built messages from the integrator and send them, same stamp."""
+        integ = self.integrator
+        half = 0.5 * integ.yaw
+        qz, qw = math.sin(half), math.cos(half)
+        odom = self._odom
+        odom.header.stamp = stamp
+        pose = odom.pose.pose
+        pose.position.x = integ.x
+        pose.position.y = integ.y
+        pose.orientation.z = qz
+        pose.orientation.w = qw
+        cov = self._pose_cov
+        cov[0] = cov[7] = integ.var_xy
+        cov[35] = integ.var_yaw
+        odom.twist.twist.linear.x = integ.v
+        odom.twist.twist.angular.z = integ.w
+        tf = self._tf
+        tf.header.stamp = stamp
+        tf.transform.translation.x = integ.x
+        tf.transform.translation.y = integ.y
+        tf.transform.rotation.z = qz
+        tf.transform.rotation.w = qw
+        self._odom_pub.publish(odom)
+        self._tf_broadcaster.sendTransform(self._tf_list)
+
+    def spin(self):
+        """Run the periodic loop until shutdown; survive simulated time jumping back."""
+        rate = rospy.Rate(self.rate)
+        while not rospy.is_shutdown():
+            try:
+                rate.sleep()
+            except rospy.ROSTimeMovedBackwardsException:
+                self.reset("simulated time moved backwards")
+                rate = rospy.Rate(self.rate)
+                continue
+            except rospy.ROSInterruptException:
+                break
+            self.update(rospy.Time.now())
+
+
+def _main():
+    rospy.init_node(PROG)
+    node = OdometryNode()
+    node.spin()
+    return 0
+
+
+def main():
+    """Entry point of nodes/odometry: bad parameters -> one line on stderr, exit 2."""
+    run_main(_main, PROG)

@@ -1,0 +1,175 @@
+"""The simulation without ROS: world, robot, wheel PIDs, sensors, contacts, time.
+
+`Simulation` owns one PyBullet client. The ROS node (sim/node.py) drives it step by step
+and publishes what it reads; benchmarks and tests may drive it directly.
+Time is an integer count of physics steps, so rates derived from it do not drift.
+"""
+import dataclasses
+import math
+
+import numpy as np
+import pybullet as pb
+
+from apf_explorer.sim.pid import WheelPID
+from apf_explorer.sim.robot import PyBulletRobot
+from apf_explorer.sim.sensors import CameraModel, ImuModel, LidarModel
+from apf_explorer.sim import world as world_builder
+
+GRAVITY = 9.81  # [m/s^2]
+
+
+@dataclasses.dataclass
+class SimConfig:
+    """Everything the engine needs; the node fills it from ~params (config/sim.yaml)."""
+    physics_dt: float = 0.001          # [s] physics step
+    spawn_x: float = 0.0               # [m]
+    spawn_y: float = 0.0               # [m]
+    spawn_yaw: float = 0.0             # [rad]
+    seed: int = 0                      # noise seed
+    wheel_friction: float = 1.0        # lateral friction of the driven wheels
+    # wheel PID (config/controllers.yaml)
+    pid_p: float = 100.0
+    pid_i: float = 0.01
+    pid_d: float = 10.0
+    torque_limit: float = 3.0          # [N m]
+    i_clamp: float = 1.0               # [N m]
+    effective_inertia: float = 0.0     # [kg m^2] J per wheel; 0 = from the URDF masses
+    # lidar
+    lidar_samples: int = 720
+    lidar_angle_min: float = -1.57     # [rad]
+    lidar_angle_max: float = 1.57      # [rad]
+    lidar_range_min: float = 0.10      # [m]
+    lidar_range_max: float = 30.0      # [m]
+    lidar_noise_sd: float = 0.01       # [m]
+    # imu
+    imu_gyro_noise_sd: float = 0.0     # [rad/s]
+    imu_accel_noise_sd: float = 0.0    # [m/s^2]
+    imu_yaw_noise_sd: float = 0.0      # [rad]
+    imu_yaw_drift_rate: float = 0.0    # [rad/s]
+    # camera
+    camera_width: int = 640
+    camera_height: int = 480
+    camera_hfov: float = 1.047         # [rad]
+    camera_near: float = 0.1           # [m]
+    camera_far: float = 20.0           # [m]
+    contact_check_period: int = 10     # [steps] between contact checks
+
+
+class Simulation:
+    """World + robot in PyBullet, stepped at ``physics_dt``."""
+
+    def __init__(self, config, world, urdf_text, gui=False, cache_dir=None):
+        self.cfg = config
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        pb.setGravity(0, 0, -GRAVITY, physicsClientId=self.client)
+        pb.setTimeStep(config.physics_dt, physicsClientId=self.client)
+        self.world = world
+        self.built = world_builder.build_world(self.client, world, cache_dir)
+        self.ground = self.built.ground_id
+        self.spawn = (config.spawn_x, config.spawn_y, config.spawn_yaw)
+        self.robot = PyBulletRobot(self.client, urdf_text, self._spawn_position(),
+                                   config.spawn_yaw, config.wheel_friction)
+        radius = 0.1
+        inertia = config.effective_inertia or (
+            max(self.robot.wheel_inertia) + self.robot.total_mass * radius ** 2 / 2.0)
+        self.pid = WheelPID(config.pid_p, config.pid_i, config.pid_d, inertia,
+                            config.torque_limit, config.i_clamp)
+        self.lidar = LidarModel(config.lidar_samples, config.lidar_angle_min,
+                                config.lidar_angle_max, config.lidar_range_min,
+                                config.lidar_range_max, config.lidar_noise_sd, seed=config.seed)
+        self.imu = ImuModel((0, 0, -GRAVITY), config.imu_gyro_noise_sd,
+                            config.imu_accel_noise_sd, config.imu_yaw_noise_sd,
+                            config.imu_yaw_drift_rate, seed=config.seed + 1)
+        self.camera = CameraModel(config.camera_width, config.camera_height,
+                                  config.camera_hfov, config.camera_near, config.camera_far)
+        self._projection = pb.computeProjectionMatrixFOV(
+            math.degrees(self.camera.vfov), self.camera.width / self.camera.height,
+            self.camera.near, self.camera.far)
+        self.steps = 0
+        self.command = np.zeros(2)
+        self.torques = np.zeros(2)
+        self.wheel_pos, self.wheel_vel = [0.0, 0.0], [0.0, 0.0]
+        self.contacts = 0
+        self._touching = set()
+        self._settle()
+
+    def _spawn_position(self):
+        return (self.spawn[0], self.spawn[1], 0.001)
+
+    def _settle(self):
+        """Let the robot come to rest on its wheels before time starts."""
+        for _ in range(200):
+            pb.stepSimulation(physicsClientId=self.client)
+        self.wheel_pos, self.wheel_vel = self.robot.wheel_states()
+
+    @property
+    def time(self):
+        """Simulated time [s]."""
+        return self.steps * self.cfg.physics_dt
+
+    def set_command(self, left, right):
+        """Wheel velocity references [rad/s]; non-finite values are the caller's to drop."""
+        self.command[0], self.command[1] = left, right
+
+    def step(self):
+        """One physics step: PID torques from the last wheel state, then integrate."""
+        self.torques = self.pid.torque(self.command, self.wheel_vel, self.cfg.physics_dt)
+        self.robot.apply_torques(self.torques)
+        pb.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+        self.wheel_pos, self.wheel_vel = self.robot.wheel_states()
+        if self.steps % self.cfg.contact_check_period == 0:
+            self._update_contacts()
+
+    def _update_contacts(self):
+        touching = {c[2] for c in pb.getContactPoints(bodyA=self.robot.body,
+                                                      physicsClientId=self.client)
+                    if c[2] != self.ground}
+        self.contacts += len(touching - self._touching)
+        self._touching = touching
+
+    def ground_truth(self):
+        """(position, quaternion, linear velocity world, angular velocity world) of robot_footprint."""
+        return self.robot.base_state()
+
+    def scan(self):
+        """Lidar ranges [m] (float32, inf where nothing is hit) from the hokuyo frame."""
+        pos, quat = self.robot.link_state("hokuyo")
+        start, end = self.lidar.rays(pos, quat)
+        hits = pb.rayTestBatch(start.tolist(), end.tolist(), physicsClientId=self.client)
+        fractions = np.fromiter((h[2] for h in hits), dtype=float, count=len(hits))
+        hit = np.fromiter((h[0] >= 0 for h in hits), dtype=bool, count=len(hits))
+        return self.lidar.ranges(fractions, hit)
+
+    def imu_reading(self):
+        """(orientation xyzw, angular velocity body, specific force body) of the imu link."""
+        pos, quat, lin, ang = self.robot.link_state("imu", velocity=True)
+        return self.imu.reading(self.time, quat, lin, ang)
+
+    def render(self):
+        """(rgb HxWx3 uint8, depth HxW float32 [m]) from the camera link."""
+        pos, quat = self.robot.link_state("camera")
+        eye, target, up = self.camera.view_target_up(pos, quat)
+        view = pb.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
+        _, _, rgba, zbuf, _ = pb.getCameraImage(
+            self.camera.width, self.camera.height, view, self._projection,
+            renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.client)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.camera.height, self.camera.width, 4)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(self.camera.height, self.camera.width)
+        return np.ascontiguousarray(rgba[:, :, :3]), self.camera.linear_depth(zbuf)
+
+    def reset(self):
+        """Back to the spawn pose at time 0 (as Gazebo's reset_simulation)."""
+        self.robot.reset(self._spawn_position(), self.spawn[2])
+        self.pid.reset()
+        self.imu.reset()
+        self.command[:] = 0.0
+        self.contacts = 0
+        self._touching = set()
+        self._settle()
+        self.steps = 0
+
+    def close(self):
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)

@@ -1,0 +1,378 @@
+"""ROS node of the simulator: Gazebo's topics and services on top of sim.engine.Simulation.
+
+Publishes (names relative, resolved in the root namespace by launch/sim.launch):
+  clock (rosgraph_msgs/Clock) at ~clock_rate; diff_wheels/vel (std_msgs/Float32MultiArray
+  [left, right] rad/s); joint_states; scan (hokuyo frame); imu; camera/rgb/image_raw,
+  camera/rgb/camera_info, camera/depth/image_raw (only while someone subscribes);
+  ground_truth/odom (p3d-like; twist in the child frame as REP 105); sim/contacts
+  (std_msgs/UInt32, running count); sim/real_time_factor (std_msgs/Float64, per simulated
+  second); sim/world_markers (visualization_msgs/MarkerArray, latched).
+Subscribes: left_wheel_velocity_controller/command, right_wheel_velocity_controller/command
+  (std_msgs/Float64, rad/s).
+Services: gazebo/reset_simulation, gazebo/pause_physics, gazebo/unpause_physics (std_srvs/Empty).
+
+Parameters (private, defaults in config/sim.yaml and config/controllers.yaml): see
+SimNode.PARAMS below; each is checked at start and a bad one is a one-line error.
+"""
+import math
+import os
+import threading
+import time
+
+import rospy
+from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, LaserScan
+from std_msgs.msg import ColorRGBA, Float32MultiArray, Float64, Header, UInt32
+from std_srvs.srv import Empty, EmptyResponse
+from visualization_msgs.msg import Marker, MarkerArray
+
+from apf_explorer import params as P
+from apf_explorer.errors import UserError, run_main
+from apf_explorer.sim import sdf
+from apf_explorer.sim.engine import SimConfig, Simulation
+from apf_explorer.sim.robot import render_xacro
+from apf_explorer.sim.sensors import quat_to_matrix
+
+
+class Periodic:
+    """Fires every ``period`` seconds of simulated time, phase-locked to t = 0."""
+
+    def __init__(self, rate):
+        self.period = 1.0 / rate
+        self.next = 0.0
+
+    def due(self, t):
+        if t + 1e-9 < self.next:
+            return False
+        self.next += self.period
+        if self.next <= t:          # fell behind (e.g. after a pause): skip, don't burst
+            self.next = t + self.period
+        return True
+
+    def reset(self):
+        self.next = 0.0
+
+
+def _rate(get, name, default):
+    return P.positive(get, name, default)
+
+
+class SimNode:
+    """The simulator node; see the module docstring for its interface."""
+
+    def __init__(self):
+        get = rospy.get_param
+        pkg_dir = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+            os.path.abspath(__file__)))))
+        self.world_path = P.checked(get, "~world", os.path.join(pkg_dir, "worlds", "rooms.world"), str)
+        self.xacro_path = P.checked(get, "~robot_xacro", os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"), str)
+        self.gui = P.checked(get, "~gui", False, bool)
+        self.rtf_target = P.checked(get, "~real_time_factor", 1.0, float, minimum=0.0)
+        self.world_frame = P.checked(get, "~world_frame", "map", str)
+        self.base_frame = P.checked(get, "~base_frame", "robot_footprint", str)
+        pid = "~wheel_pid/"
+        cfg = SimConfig(
+            physics_dt=P.checked(get, "~physics_dt", 0.001, float, minimum=1e-4, maximum=0.01),
+            spawn_x=P.checked(get, "~x", 0.0), spawn_y=P.checked(get, "~y", 0.0),
+            spawn_yaw=P.checked(get, "~yaw", 0.0),
+            seed=P.checked(get, "~seed", 0, int, minimum=0),
+            wheel_friction=P.positive(get, "~wheel_friction", 1.0),
+            pid_p=P.checked(get, pid + "p", 100.0, minimum=0.0),
+            pid_i=P.checked(get, pid + "i", 0.01, minimum=0.0),
+            pid_d=P.checked(get, pid + "d", 10.0, minimum=0.0),
+            i_clamp=P.checked(get, pid + "i_clamp", 1.0, minimum=0.0),
+            torque_limit=P.positive(get, pid + "torque_limit", 3.0),
+            effective_inertia=P.checked(get, pid + "effective_inertia", 0.0, minimum=0.0),
+            lidar_samples=P.checked(get, "~lidar_samples", 720, int, minimum=2),
+            lidar_angle_min=P.checked(get, "~lidar_angle_min", -1.57, minimum=-math.pi),
+            lidar_angle_max=P.checked(get, "~lidar_angle_max", 1.57, maximum=math.pi),
+            lidar_range_min=P.checked(get, "~lidar_range_min", 0.10, minimum=0.0),
+            lidar_range_max=P.positive(get, "~lidar_range_max", 30.0),
+            lidar_noise_sd=P.checked(get, "~lidar_noise_sd", 0.01, minimum=0.0),
+            imu_gyro_noise_sd=P.checked(get, "~imu_gyro_noise_sd", 0.0, minimum=0.0),
+            imu_accel_noise_sd=P.checked(get, "~imu_accel_noise_sd", 0.0, minimum=0.0),
+            imu_yaw_noise_sd=P.checked(get, "~imu_yaw_noise_sd", 0.0, minimum=0.0),
+            imu_yaw_drift_rate=P.checked(get, "~imu_yaw_drift_rate", 0.0),
+            camera_width=P.checked(get, "~camera_width", 640, int, minimum=1),
+            camera_height=P.checked(get, "~camera_height", 480, int, minimum=1),
+            camera_hfov=P.checked(get, "~camera_hfov", 1.047, minimum=0.01, maximum=3.0),
+            camera_near=P.positive(get, "~camera_near", 0.1),
+            camera_far=P.positive(get, "~camera_far", 20.0),
+        )
+        if cfg.lidar_angle_max <= cfg.lidar_angle_min:
+            raise P.ParamError("parameters lidar_angle_min/max: expected angle_min < angle_max")
+        if cfg.lidar_range_max <= cfg.lidar_range_min:
+            raise P.ParamError("parameters lidar_range_min/max: expected range_min < range_max")
+        if cfg.camera_far <= cfg.camera_near:
+            raise P.ParamError("parameters camera_near/far: expected near < far")
+        rates = {n: _rate(get, "~" + n, d) for n, d in (
+            ("clock_rate", 400.0), ("encoder_rate", 200.0), ("joint_states_rate", 50.0),
+            ("ground_truth_rate", 100.0), ("imu_rate", 150.0), ("scan_rate", 40.0),
+            ("camera_rate", 10.0), ("contacts_rate", 10.0))}
+        geometry = {}
+        for name, arg in (("~true_wheel_separation", "wheel_separation"),
+                          ("~true_left_wheel_radius", "left_wheel_radius"),
+                          ("~true_right_wheel_radius", "right_wheel_radius")):
+            value = P.checked(get, name, 0.0, minimum=0.0, maximum=1.0)
+            if value > 0:
+                geometry[arg] = value
+        if not os.path.isfile(self.xacro_path):
+            raise UserError("%s: no such robot description (parameter robot_xacro)" % self.xacro_path)
+
+        world = sdf.load_world(self.world_path)
+        urdf = render_xacro(self.xacro_path, geometry)
+        self.sim = Simulation(cfg, world, urdf, gui=self.gui)
+        self.world = world
+        self.cfg = cfg
+        self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
+        self.timers["rtf"] = Periodic(1.0)
+        self._lock = threading.Lock()
+        self._requests = []              # ("reset"|"pause"|"unpause", threading.Event)
+        self._paused = False
+        self._build_messages()
+        self._setup_ros()
+
+    # ---- ROS interface ------------------------------------------------------------------
+    def _build_messages(self):
+        s, c = self.sim, self.cfg
+        self.m_clock = Clock()
+        self.m_enc = Float32MultiArray(data=[0.0, 0.0])
+        self.m_js = JointState(name=["left_wheel_hinge", "right_wheel_hinge"])
+        self.m_scan = LaserScan()
+        self.m_scan.header.frame_id = "hokuyo"
+        self.m_scan.angle_min, self.m_scan.angle_max = c.lidar_angle_min, c.lidar_angle_max
+        self.m_scan.angle_increment = s.lidar.angle_increment
+        self.m_scan.time_increment = 0.0
+        self.m_scan.scan_time = self.timers["scan"].period
+        self.m_scan.range_min, self.m_scan.range_max = c.lidar_range_min, c.lidar_range_max
+        self.m_imu = Imu()
+        self.m_imu.header.frame_id = "imu"
+        self.m_imu.orientation_covariance = [1e-6, 0, 0, 0, 1e-6, 0, 0, 0, 1e-6]
+        self.m_imu.angular_velocity_covariance = [max(c.imu_gyro_noise_sd ** 2, 1e-8), 0, 0, 0,
+                                                  max(c.imu_gyro_noise_sd ** 2, 1e-8), 0, 0, 0,
+                                                  max(c.imu_gyro_noise_sd ** 2, 1e-8)]
+        acc = max(c.imu_accel_noise_sd ** 2, 1e-6)
+        self.m_imu.linear_acceleration_covariance = [acc, 0, 0, 0, acc, 0, 0, 0, acc]
+        self.m_gt = Odometry()
+        self.m_gt.header.frame_id = self.world_frame
+        self.m_gt.child_frame_id = self.base_frame
+        cam = s.camera
+        self.m_info = CameraInfo(width=cam.width, height=cam.height, distortion_model="plumb_bob",
+                                 D=[0.0] * 5, K=cam.K, R=[1, 0, 0, 0, 1, 0, 0, 0, 1], P=cam.P)
+        self.m_info.header.frame_id = "camera_link_optical"
+
+    def _setup_ros(self):
+        pub = rospy.Publisher
+        self.p_clock = pub("clock", Clock, queue_size=10)
+        self.p_enc = pub("diff_wheels/vel", Float32MultiArray, queue_size=10)
+        self.p_js = pub("joint_states", JointState, queue_size=10)
+        self.p_scan = pub("scan", LaserScan, queue_size=5)
+        self.p_imu = pub("imu", Imu, queue_size=10)
+        self.p_rgb = pub("camera/rgb/image_raw", Image, queue_size=2)
+        self.p_info = pub("camera/rgb/camera_info", CameraInfo, queue_size=2)
+        self.p_depth = pub("camera/depth/image_raw", Image, queue_size=2)
+        self.p_gt = pub("ground_truth/odom", Odometry, queue_size=10)
+        self.p_contacts = pub("sim/contacts", UInt32, queue_size=2)
+        self.p_rtf = pub("sim/real_time_factor", Float64, queue_size=2)
+        self.p_markers = pub("sim/world_markers", MarkerArray, queue_size=1, latch=True)
+        rospy.Subscriber("left_wheel_velocity_controller/command", Float64,
+                         self._command_cb, callback_args=0, queue_size=1)
+        rospy.Subscriber("right_wheel_velocity_controller/command", Float64,
+                         self._command_cb, callback_args=1, queue_size=1)
+        rospy.Service("gazebo/reset_simulation", Empty, lambda _: self._request("reset"))
+        rospy.Service("gazebo/pause_physics", Empty, lambda _: self._request("pause"))
+        rospy.Service("gazebo/unpause_physics", Empty, lambda _: self._request("unpause"))
+        self.p_markers.publish(self._world_markers())
+
+    def _command_cb(self, msg, wheel):
+        if not math.isfinite(msg.data):
+            rospy.logwarn_throttle(1.0, "sim: dropped a non-finite %s wheel command (%r)"
+                                   % (("left", "right")[wheel], msg.data))
+            return
+        self.sim.command[wheel] = msg.data
+
+    def _request(self, what):
+        done = threading.Event()
+        with self._lock:
+            self._requests.append((what, done))
+        done.wait(5.0)
+        return EmptyResponse()
+
+    def _world_markers(self):
+        out = MarkerArray()
+        for i, prim in enumerate(sdf.marker_primitives(self.world)):
+            m = Marker()
+            m.header.frame_id = self.world_frame
+            m.ns = prim.get("ns", "world")
+            m.id = i
+            m.type = {"cube": Marker.CUBE, "cylinder": Marker.CYLINDER,
+                      "sphere": Marker.SPHERE}[prim["kind"]]
+            m.action = Marker.ADD
+            m.pose.position = Point(*prim["position"])
+            (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+             m.pose.orientation.w) = prim["quaternion"]
+            m.scale.x, m.scale.y, m.scale.z = prim["scale"]
+            m.color = ColorRGBA(*prim["rgba"])
+            m.frame_locked = False
+            out.markers.append(m)
+            if prim.get("text"):
+                t = Marker()
+                t.header.frame_id = self.world_frame
+                t.ns = "labels"
+                t.id = i
+                t.type = Marker.TEXT_VIEW_FACING
+                t.pose.position = Point(prim["position"][0], prim["position"][1],
+                                        prim["position"][2] + 0.3)
+                t.pose.orientation.w = 1.0
+                t.scale.z = 0.3
+                t.color = ColorRGBA(0.1, 0.1, 0.1, 1.0)
+                t.text = prim["text"]
+                out.markers.append(t)
+        return out
+
+    # ---- publication ----------------------------------------------------------------------
+    def _publish_due(self, stamp, t):
+        s, tm = self.sim, self.timers
+        if tm["encoder"].due(t):
+            self.m_enc.data = [s.wheel_vel[0], s.wheel_vel[1]]
+            self.p_enc.publish(self.m_enc)
+        if tm["imu"].due(t):
+            q, gyro, force = s.imu_reading()
+            m = self.m_imu
+            m.header.stamp = stamp
+            m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = q
+            m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = gyro
+            (m.linear_acceleration.x, m.linear_acceleration.y,
+             m.linear_acceleration.z) = force
+            self.p_imu.publish(m)
+        if tm["scan"].due(t):
+            self.m_scan.header.stamp = stamp
+            self.m_scan.ranges = s.scan()
+            self.p_scan.publish(self.m_scan)
+        if tm["ground_truth"].due(t):
+            self._publish_ground_truth(stamp)
+        if tm["joint_states"].due(t):
+            m = self.m_js
+            m.header.stamp = stamp
+            m.position = list(s.wheel_pos)
+            m.velocity = list(s.wheel_vel)
+            m.effort = [float(s.torques[0]), float(s.torques[1])]
+            self.p_js.publish(m)
+        if tm["camera"].due(t):
+            self._publish_camera(stamp)
+        if tm["contacts"].due(t):
+            self.p_contacts.publish(UInt32(s.contacts))
+
+    def _publish_ground_truth(self, stamp):
+        pos, q, lin, ang = self.sim.ground_truth()
+        m = self.m_gt
+        m.header.stamp = stamp
+        p = m.pose.pose
+        p.position.x, p.position.y, p.position.z = pos
+        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = q
+        # twist in the child frame (REP 105)
+        rot = quat_to_matrix(q)
+        v = rot.T.dot(lin)
+        w = rot.T.dot(ang)
+        tw = m.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = v
+        tw.angular.x, tw.angular.y, tw.angular.z = w
+        self.p_gt.publish(m)
+
+    def _publish_camera(self, stamp):
+        want_rgb = self.p_rgb.get_num_connections() > 0
+        want_depth = self.p_depth.get_num_connections() > 0
+        if want_rgb or want_depth or self.p_info.get_num_connections() > 0:
+            self.m_info.header.stamp = stamp
+            self.p_info.publish(self.m_info)
+        if not (want_rgb or want_depth):
+            return
+        rgb, depth = self.sim.render()
+        cam = self.sim.camera
+        if want_rgb:
+            self.p_rgb.publish(Image(header=self._hdr(stamp), height=cam.height, width=cam.width,
+                                     encoding="rgb8", is_bigendian=0, step=3 * cam.width,
+                                     data=rgb.tobytes()))
+        if want_depth:
+            self.p_depth.publish(Image(header=self._hdr(stamp), height=cam.height,
+                                       width=cam.width, encoding="32FC1", is_bigendian=0,
+                                       step=4 * cam.width, data=depth.tobytes()))
+
+    @staticmethod
+    def _hdr(stamp):
+        return Header(stamp=stamp, frame_id="camera_link_optical")
+
+    # ---- main loop ------------------------------------------------------------------------
+    def _handle_requests(self):
+        with self._lock:
+            requests, self._requests = self._requests, []
+        for what, done in requests:
+            if what == "reset":
+                self.sim.reset()
+                for timer in self.timers.values():
+                    timer.reset()
+                self._pace_origin = None
+                rospy.loginfo("sim: simulation reset, time back to 0")
+            elif what == "pause":
+                self._paused = True
+            elif what == "unpause":
+                self._paused = False
+                self._pace_origin = None
+            done.set()
+
+    def run(self):
+        s, tm = self.sim, self.timers
+        self._pace_origin = None
+        rtf_mark = (0.0, time.monotonic())
+        while not rospy.is_shutdown():
+            if self._requests:
+                self._handle_requests()
+                rtf_mark = (s.time, time.monotonic())
+            if self._paused:
+                time.sleep(0.01)
+                continue
+            t = s.time
+            if tm["clock"].due(t):
+                stamp = rospy.Time.from_sec(t)
+                self.m_clock.clock = stamp
+                self.p_clock.publish(self.m_clock)
+                self._pace(t)
+            else:
+                stamp = None
+            if stamp is None:
+                stamp = rospy.Time.from_sec(t)
+            self._publish_due(stamp, t)
+            if tm["rtf"].due(t) and t > 0:
+                now = time.monotonic()
+                dt_wall = now - rtf_mark[1]
+                if dt_wall > 0:
+                    self.p_rtf.publish(Float64((t - rtf_mark[0]) / dt_wall))
+                rtf_mark = (t, now)
+            s.step()
+        s.close()
+
+    def _pace(self, t):
+        """Sleep so that simulated time runs at ~real_time_factor times wall time."""
+        if self.rtf_target <= 0:
+            return
+        now = time.monotonic()
+        if self._pace_origin is None:
+            self._pace_origin = (t, now)
+            return
+        ahead = (t - self._pace_origin[0]) / self.rtf_target - (now - self._pace_origin[1])
+        if ahead > 0:
+            time.sleep(ahead)
+        elif ahead < -0.5:           # far behind (slow machine): do not try to catch up
+            self._pace_origin = (t, now)
+
+
+def main():
+    def _main():
+        rospy.init_node("sim")
+        node = SimNode()
+        rospy.loginfo("sim: world %s loaded, %d models; stepping at %.0f Hz"
+                      % (node.world_path, len(node.world.models), 1.0 / node.cfg.physics_dt))
+        node.run()
+    run_main(_main, "sim")

@@ -1,0 +1,117 @@
+"""The robot in PyBullet: URDF rendering (xacro), loading, wheel actuation, link states.
+
+The URDF comes from urdf/robot.urdf.xacro rendered with the *true* wheel geometry (which
+may differ from the nominal one on purpose, to reproduce systematic odometry errors,
+report ch. 4). Links without an <inertial> (robot_footprint, camera_link_optical, imu)
+would get PyBullet's default of 1 kg; they are made massless-like here so the robot
+weighs its 9 kg.
+"""
+import os
+import tempfile
+
+import pybullet as pb
+
+WHEEL_JOINTS = ("left_wheel_hinge", "right_wheel_hinge")
+FRAMELESS_MASS = 1e-4  # [kg] for links that carry no inertial in the URDF
+
+
+def render_xacro(path, mappings=None):
+    """URDF text of ``path`` rendered by the pip xacro with ``mappings`` (name -> value)."""
+    import xacro  # local: only the simulator and launch files need it
+    doc = xacro.process_file(path, mappings={k: str(v) for k, v in (mappings or {}).items()})
+    return doc.toxml()
+
+
+def links_without_inertial(urdf_text):
+    """Names of the URDF's links that have no <inertial> element."""
+    import xml.etree.ElementTree as ET
+    return [el.get("name") for el in ET.fromstring(urdf_text).findall("link")
+            if el.find("inertial") is None]
+
+
+class PyBulletRobot:
+    """A URDF robot in a PyBullet client, wheels under torque control.
+
+    wheel_friction: lateral friction of the driven wheels; every other link (casters,
+    chassis) is frictionless so the casters are passive, as swivel casters are.
+    """
+
+    def __init__(self, client, urdf_text, position, yaw, wheel_friction=1.0):
+        self.client = client
+        fd, self._urdf_path = tempfile.mkstemp(prefix="apf_robot_", suffix=".urdf")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(urdf_text)
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
+        quat = pb.getQuaternionFromEuler((0.0, 0.0, yaw))
+        self.body = pb.loadURDF(self._urdf_path, position, quat, flags=flags,
+                                physicsClientId=client)
+        os.unlink(self._urdf_path)
+        self.link_index = {"robot_footprint": -1}
+        self.joint_index = {}
+        for j in range(pb.getNumJoints(self.body, physicsClientId=client)):
+            info = pb.getJointInfo(self.body, j, physicsClientId=client)
+            self.joint_index[info[1].decode()] = j
+            self.link_index[info[12].decode()] = j
+        missing = [n for n in WHEEL_JOINTS if n not in self.joint_index]
+        if missing:
+            raise ValueError("robot description lacks joints %s" % ", ".join(missing))
+        self.wheels = [self.joint_index[n] for n in WHEEL_JOINTS]
+        no_inertial = {self.link_index[n] for n in links_without_inertial(urdf_text)
+                       if n in self.link_index}
+        for link in range(-1, pb.getNumJoints(self.body, physicsClientId=client)):
+            mass = pb.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
+            if link in self.wheels:
+                pb.changeDynamics(self.body, link, lateralFriction=wheel_friction,
+                                  rollingFriction=0.0, spinningFriction=0.0,
+                                  physicsClientId=client)
+            else:
+                pb.changeDynamics(self.body, link, lateralFriction=0.0, rollingFriction=0.0,
+                                  spinningFriction=0.0, physicsClientId=client)
+            if link in no_inertial:
+                pb.changeDynamics(self.body, link, mass=FRAMELESS_MASS,
+                                  localInertiaDiagonal=[FRAMELESS_MASS * 1e-4] * 3,
+                                  physicsClientId=client)
+        # PyBullet's default joint motors would hold the wheels: disable them.
+        pb.setJointMotorControlArray(self.body, self.wheels, pb.VELOCITY_CONTROL,
+                                     forces=[0.0, 0.0], physicsClientId=client)
+        self.total_mass = sum(pb.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
+                              for link in range(-1, pb.getNumJoints(self.body, physicsClientId=client)))
+        self.wheel_inertia = [pb.getDynamicsInfo(self.body, w, physicsClientId=client)[2][2]
+                              for w in self.wheels]
+
+    def wheel_states(self):
+        """([pos_l, pos_r] [rad], [vel_l, vel_r] [rad/s])."""
+        st = pb.getJointStates(self.body, self.wheels, physicsClientId=self.client)
+        return [st[0][0], st[1][0]], [st[0][1], st[1][1]]
+
+    def apply_torques(self, torques):
+        pb.setJointMotorControlArray(self.body, self.wheels, pb.TORQUE_CONTROL,
+                                     forces=[float(torques[0]), float(torques[1])],
+                                     physicsClientId=self.client)
+
+    def base_state(self):
+        """(position, quaternion xyzw, linear velocity world, angular velocity world)."""
+        pos, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        lin, ang = pb.getBaseVelocity(self.body, physicsClientId=self.client)
+        return pos, quat, lin, ang
+
+    def link_state(self, name, velocity=False):
+        """World pose (and velocity if asked) of a link's frame."""
+        idx = self.link_index[name]
+        if idx == -1:
+            pos, quat, lin, ang = self.base_state()
+            return (pos, quat, lin, ang) if velocity else (pos, quat)
+        st = pb.getLinkState(self.body, idx, computeLinkVelocity=int(velocity),
+                             computeForwardKinematics=1, physicsClientId=self.client)
+        if velocity:
+            return st[4], st[5], st[6], st[7]
+        return st[4], st[5]
+
+    def reset(self, position, yaw):
+        quat = pb.getQuaternionFromEuler((0.0, 0.0, yaw))
+        pb.resetBasePositionAndOrientation(self.body, position, quat, physicsClientId=self.client)
+        pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        for j in self.joint_index.values():
+            pb.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self.client)
+        pb.setJointMotorControlArray(self.body, self.wheels, pb.VELOCITY_CONTROL,
+                                     forces=[0.0, 0.0], physicsClientId=self.client)

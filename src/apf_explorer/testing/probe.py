@@ -1,0 +1,114 @@
+"""rospy helpers for tests, the demo and benchmarks: record topics in simulated time,
+wait for simulated durations with a wall-clock limit.
+
+Waits never use rospy.sleep (which raises when simulated time jumps back); they poll
+rospy.get_time() against a wall-clock deadline, so a stalled simulator fails the caller
+with a clear message instead of hanging.
+"""
+import threading
+import time
+
+import rospy
+
+
+class TopicLog:
+    """Keeps (receipt sim time [s], message) for every message on ``topic``."""
+
+    def __init__(self, topic, msg_type, keep=True):
+        self.topic = topic
+        self.keep = keep
+        self.items = []
+        self.count = 0
+        self.last = None
+        self._lock = threading.Lock()
+        self.sub = rospy.Subscriber(topic, msg_type, self._cb, queue_size=200)
+
+    def _cb(self, msg):
+        t = rospy.get_time()
+        with self._lock:
+            self.count += 1
+            self.last = msg
+            if self.keep:
+                self.items.append((t, msg))
+
+    def clear(self):
+        with self._lock:
+            self.items = []
+            self.count = 0
+            self.last = None
+
+    def stamps(self):
+        """Header stamps [s] of the kept messages that have a header."""
+        with self._lock:
+            return [m.header.stamp.to_sec() for _, m in self.items]
+
+    def times(self):
+        with self._lock:
+            return [t for t, _ in self.items]
+
+    def messages(self):
+        with self._lock:
+            return [m for _, m in self.items]
+
+    def unregister(self):
+        self.sub.unregister()
+
+
+def wait_until(predicate, wall_timeout, what):
+    """Poll ``predicate()`` until true; raise TimeoutError naming ``what`` after the limit."""
+    deadline = time.monotonic() + wall_timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.01)
+    raise TimeoutError("timed out after %.0f s (wall) waiting for %s" % (wall_timeout, what))
+
+
+def wait_sim(duration, wall_timeout=None):
+    """Wait ``duration`` seconds of simulated time (wall limit: 20 s + 10 x duration)."""
+    start = rospy.get_time()
+    wait_until(lambda: rospy.get_time() >= start + duration,
+               wall_timeout or 20.0 + 10.0 * duration,
+               "%.2f s of simulated time (clock at %.3f)" % (duration, rospy.get_time()))
+
+
+def rate_of(stamps):
+    """Mean rate [Hz] of a sequence of times [s] (None if fewer than 2)."""
+    if len(stamps) < 2 or stamps[-1] <= stamps[0]:
+        return None
+    return (len(stamps) - 1) / (stamps[-1] - stamps[0])
+
+
+class WheelCommander:
+    """Publishes wheel velocity commands [rad/s] like the navigation node does."""
+
+    def __init__(self, left_topic="/left_wheel_velocity_controller/command",
+                 right_topic="/right_wheel_velocity_controller/command"):
+        from std_msgs.msg import Float64
+        self._msg = Float64
+        self.left = rospy.Publisher(left_topic, Float64, queue_size=1)
+        self.right = rospy.Publisher(right_topic, Float64, queue_size=1)
+
+    def connected(self):
+        return self.left.get_num_connections() > 0 and self.right.get_num_connections() > 0
+
+    def send(self, left, right):
+        self.left.publish(self._msg(left))
+        self.right.publish(self._msg(right))
+
+    def hold(self, left, right, duration, wall_timeout=None):
+        """Command (left, right) for ``duration`` s of simulated time, re-sent every 10 ms
+        of simulated time (as a 100 Hz controller would)."""
+        start = rospy.get_time()
+        deadline = time.monotonic() + (wall_timeout or 20.0 + 10.0 * duration)
+        next_send = start
+        while True:
+            now = rospy.get_time()
+            if now >= start + duration:
+                return
+            if now >= next_send:
+                self.send(left, right)
+                next_send = now + 0.01
+            if time.monotonic() > deadline:
+                raise TimeoutError("simulated time stalled at %.3f while driving" % now)
+            time.sleep(0.001)
