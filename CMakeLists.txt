@@ -9,6 +9,7 @@ catkin_package()
 catkin_install_python(PROGRAMS
   nodes/sim
   nodes/odometry
+  nodes/square_benchmark
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

@@ -31,8 +31,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.sim import sdf
-from apf_explorer.sim.engine import SimConfig, Simulation
-from apf_explorer.sim.robot import render_xacro
+from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.sensors import quat_to_matrix
 
 
@@ -122,6 +121,9 @@ class SimNode:
             raise UserError("%s: no such robot description (parameter robot_xacro)" % self.xacro_path)
 
         world = sdf.load_world(self.world_path)
+        # PyBullet prints a banner to stderr when imported: only once the input is known good
+        from apf_explorer.sim.engine import Simulation
+        from apf_explorer.sim.robot import render_xacro
         urdf = render_xacro(self.xacro_path, geometry)
         self.sim = Simulation(cfg, world, urdf, gui=self.gui)
         self.world = world
@@ -323,6 +325,15 @@ class SimNode:
             done.set()
 
     def run(self):
+        try:
+            self._loop()
+        except rospy.ROSException:
+            if not rospy.core.is_shutdown_requested():  # publishers close on shutdown
+                raise
+        finally:
+            self.sim.close()
+
+    def _loop(self):
         s, tm = self.sim, self.timers
         self._pace_origin = None
         rtf_mark = (0.0, time.monotonic())
@@ -351,7 +362,6 @@ class SimNode:
                     self.p_rtf.publish(Float64((t - rtf_mark[0]) / dt_wall))
                 rtf_mark = (t, now)
             s.step()
-        s.close()
 
     def _pace(self, t):
         """Sleep so that simulated time runs at ~real_time_factor times wall time."""

@@ -1,0 +1,119 @@
+"""The simulation engine without ROS: lidar against known geometry, wheel actuation,
+contacts, reset. Uses small SDF worlds written by the tests."""
+import math
+
+import numpy as np
+import pytest
+
+from apf_explorer.sim import sdf
+from apf_explorer.sim.config import SimConfig
+from apf_explorer.sim.engine import Simulation
+from apf_explorer.sim.robot import render_xacro
+from test_urdf import XACRO
+
+HOKUYO_X = 0.15  # [m] lidar ahead of robot_footprint (URDF)
+
+WALL_WORLD = """<?xml version="1.0"?>
+<sdf version="1.6"><world name="wall">
+  <model name="ground"><static>true</static><link name="link">
+    <collision name="c"><geometry><plane><normal>0 0 1</normal><size>30 30</size></plane></geometry></collision>
+  </link></model>
+  <model name="wall"><static>true</static><pose>{x} 0 1.4 0 0 0</pose><link name="link">
+    <collision name="c"><geometry><box><size>0.2 6 2.8</size></box></geometry></collision>
+    <visual name="v"><geometry><box><size>0.2 6 2.8</size></box></geometry></visual>
+  </link></model>
+</world></sdf>
+"""
+
+
+@pytest.fixture(scope="module")
+def urdf():
+    return render_xacro(XACRO)
+
+
+def make_sim(tmp_path, urdf, wall_face_x=2.0 + HOKUYO_X, **cfg):
+    path = tmp_path / "wall.world"
+    path.write_text(WALL_WORLD.format(x=wall_face_x + 0.1))
+    return Simulation(SimConfig(**cfg), sdf.load_world(str(path)), urdf,
+                      cache_dir=str(tmp_path / "cache"))
+
+
+def test_lidar_reads_wall_2m_ahead(tmp_path, urdf):
+    sim = make_sim(tmp_path, urdf)  # seeded noise sd 0.01 as the original
+    try:
+        ranges = sim.scan()
+        assert ranges.shape == (720,) and ranges.dtype == np.float32
+        mid = ranges[359:361]
+        assert mid == pytest.approx([2.0, 2.0], abs=0.03)
+        # a ray at angle a hits the plane x = 2 at 2 / cos(a); beyond the wall's ends: inf
+        angles = sim.lidar.angle_min + sim.lidar.angle_increment * np.arange(720)
+        side = np.abs(angles) > math.atan2(3.0, 2.0) + 0.02
+        assert np.all(np.isinf(ranges[side]))
+        front = np.abs(angles) < 0.9
+        assert ranges[front] == pytest.approx(2.0 / np.cos(angles[front]), abs=0.04)
+    finally:
+        sim.close()
+
+
+def test_wheels_drive_and_turn(tmp_path, urdf):
+    sim = make_sim(tmp_path, urdf, wall_face_x=20.0)
+    try:
+        x0 = sim.ground_truth()[0]
+        sim.set_command(5.0, 5.0)
+        for _ in range(4000):
+            sim.step()
+        sim.set_command(0.0, 0.0)
+        for _ in range(1000):
+            sim.step()
+        x1 = sim.ground_truth()[0]
+        assert math.hypot(x1[0] - x0[0], x1[1] - x0[1]) == pytest.approx(2.0, rel=0.05)
+        assert sim.time == pytest.approx(5.0)
+        assert sim.contacts == 0
+    finally:
+        sim.close()
+
+
+def test_driving_into_a_wall_counts_one_contact_and_reset(tmp_path, urdf):
+    sim = make_sim(tmp_path, urdf, wall_face_x=0.6)
+    try:
+        sim.set_command(5.0, 5.0)
+        for _ in range(3000):
+            sim.step()
+        assert sim.contacts == 1
+        sim.reset()
+        assert sim.time == 0.0 and sim.contacts == 0
+        pos = sim.ground_truth()[0]
+        assert math.hypot(pos[0], pos[1]) < 0.005
+    finally:
+        sim.close()
+
+
+def test_true_wheel_separation_changes_turn_rate(tmp_path):
+    def yaw_rate(urdf_text):
+        sim = make_sim(tmp_path, urdf_text, wall_face_x=20.0)
+        try:
+            sim.set_command(-2.0, 2.0)
+            for _ in range(1000):
+                sim.step()
+            return sim.ground_truth()[3][2]
+        finally:
+            sim.close()
+    nominal = yaw_rate(render_xacro(XACRO))
+    wide = yaw_rate(render_xacro(XACRO, {"wheel_separation": 0.44}))
+    assert nominal == pytest.approx(1.0, rel=0.05)
+    assert wide == pytest.approx(nominal * 0.4 / 0.44, rel=0.03)
+
+
+def test_imu_at_rest_and_camera_frame(tmp_path, urdf):
+    sim = make_sim(tmp_path, urdf)
+    try:
+        for _ in range(10):
+            sim.step()
+        q, gyro, force = sim.imu_reading()
+        assert force[2] == pytest.approx(9.81, abs=0.05)
+        rgb, depth = sim.render()
+        assert rgb.shape == (480, 640, 3) and depth.shape == (480, 640)
+        # the wall face is 2.15 m ahead of robot_footprint, the camera 0.2 ahead of it
+        assert float(depth[240, 320]) == pytest.approx(1.95, abs=0.02)
+    finally:
+        sim.close()
