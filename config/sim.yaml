@@ -28,6 +28,9 @@ lidar_angle_max: 1.57      # [rad]
 lidar_range_min: 0.10      # [m]
 lidar_range_max: 30.0      # [m]
 lidar_noise_sd: 0.01       # [m] Gaussian
+lidar_backend: analytic    # analytic: numpy planar ray casting, exact for worlds of upright
+                           # boxes/cylinders (~10x faster; the sim falls back to pybullet for
+                           # any other world) | pybullet: rayTestBatch on the physics world
 
 # IMU noise (off by default; the fault-injection tests switch it on)
 imu_gyro_noise_sd: 0.0     # [rad/s]

@@ -24,8 +24,10 @@ MOTION_TOLERANCE = 0.05  # issue 2: displacement and yaw rate within 5 %
 WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4
 
 
-def start_sim(env, name, **args):
-    launch = env.launch("sim.launch", log_name=name + ".log", real_time_factor="0", **args)
+def start_sim(env, name, real_time_factor="0", **args):
+    """sim.launch on the session's master; as fast as possible unless told otherwise."""
+    launch = env.launch("sim.launch", log_name=name + ".log",
+                        real_time_factor=real_time_factor, **args)
     wheels = WheelCommander()
     wait_until(lambda: launch.poll() is not None or (rospy.get_time() > 0.2 and wheels.connected()),
                120.0, "sim.launch to start (log %s)" % launch.log_path)

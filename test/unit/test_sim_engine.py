@@ -117,3 +117,41 @@ def test_imu_at_rest_and_camera_frame(tmp_path, urdf):
         assert float(depth[240, 320]) == pytest.approx(1.95, abs=0.02)
     finally:
         sim.close()
+
+
+ROOMS = __import__("os").path.join(__import__("os").path.dirname(__file__), "..", "..",
+                                   "worlds", "rooms.world")
+
+
+@pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (0.0, 0.0, 2.0), (7.8, -2.5, -1.2),
+                                  (-7.5, -1.5, 3.0), (6.0, 8.0, 0.7), (1.8, 0.3, 0.1)])
+def test_analytic_lidar_matches_pybullet_ray_casts(tmp_path, urdf, pose):
+    world = sdf.load_world(ROOMS)
+    sims = [Simulation(SimConfig(lidar_noise_sd=0.0, lidar_backend=b, spawn_x=pose[0],
+                                 spawn_y=pose[1], spawn_yaw=pose[2]),
+                       world, urdf, cache_dir=str(tmp_path / "cache"))
+            for b in ("analytic", "pybullet")]
+    try:
+        assert sims[0].raycaster is not None and sims[1].raycaster is None
+        analytic, bullet = (s.scan() for s in sims)
+        # Walls agree to 1e-3 m; PyBullet's cylinders deviate up to ~5 mm from the exact
+        # circle, both far below the lidar's 10 mm noise. A ray grazing a box corner or a
+        # cylinder's tangent may go either way: allow 1 % of the rays to differ.
+        same = np.isclose(analytic, bullet, atol=6e-3, rtol=0) | (np.isinf(analytic) & np.isinf(bullet))
+        assert np.count_nonzero(~same) <= 7, np.flatnonzero(~same)
+    finally:
+        for s in sims:
+            s.close()
+
+
+def test_analytic_lidar_falls_back_for_tilted_worlds(tmp_path, urdf):
+    path = tmp_path / "tilted.world"
+    path.write_text(WALL_WORLD.format(x=2.25).replace("<pose>2.25 0 1.4 0 0 0</pose>",
+                                                      "<pose>2.25 0 1.4 0 0.3 0</pose>"))
+    sim = Simulation(SimConfig(lidar_backend="analytic"), sdf.load_world(str(path)), urdf,
+                     cache_dir=str(tmp_path / "cache"))
+    try:
+        assert sim.raycaster is None
+        assert np.isfinite(sim.scan()[360])
+    finally:
+        sim.close()

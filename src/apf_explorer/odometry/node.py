@@ -27,6 +27,7 @@ from std_msgs.msg import Float32MultiArray
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
+from apf_explorer.simrate import SimTicker, TimeJumpedBack
 from apf_explorer.odometry.integrator import (YAW_SOURCES, OdometryIntegrator,
                                               yaw_from_quaternion)
 from apf_explorer.odometry.umbmark import (CALIBRATION_KEYS, FACTOR_MAX, FACTOR_MIN,
@@ -285,18 +286,22 @@ class OdometryNode(object):
         self._tf_broadcaster.sendTransform(self._tf_list)
 
     def spin(self):
-        """Run the periodic loop until shutdown; survive simulated time jumping back."""
-        rate = rospy.Rate(self.rate)
+        """Run the periodic loop until shutdown; survive simulated time jumping back.
+
+        One cycle per tick of simulated time (apf_explorer.simrate): after a stall the
+        missed ticks are run with their own stamps, so /odom keeps its 200 Hz.
+        """
+        ticker = SimTicker(self.rate)
         while not rospy.is_shutdown():
             try:
-                rate.sleep()
-            except rospy.ROSTimeMovedBackwardsException:
-                self.reset("simulated time moved backwards")
-                rate = rospy.Rate(self.rate)
+                stamps = ticker.wait()
+            except TimeJumpedBack as jump:
+                self.reset(str(jump))
                 continue
             except rospy.ROSInterruptException:
                 break
-            self.update(rospy.Time.now())
+            for stamp in stamps:
+                self.update(stamp)
 
 
 def _main():

@@ -142,7 +142,7 @@ def benchmark(args):
         write_sim_config(sim_cfg, args.true_separation, args.true_left_radius,
                          args.true_right_radius)
         sim = env.launch("sim.launch", world=os.path.join(PKG_DIR, "worlds", "empty.world"),
-                         real_time_factor="0", sim_config=sim_cfg)
+                         real_time_factor=str(args.real_time_factor), sim_config=sim_cfg)
         rospy.init_node("square_benchmark", anonymous=True, disable_signals=True)
         log("square benchmark: %d x %.1f m squares per direction; sim wheels: separation "
             "%.4f m, radii L %.4f R %.4f m (nominal 0.4, 0.1); output in %s"
@@ -207,6 +207,9 @@ def main(argv=None):
                         help="true right wheel radius [m] (0 = nominal 0.1)")
     parser.add_argument("--modes", default="imu,passive",
                         help="comma-separated: imu, passive (passive adds the calibrated run)")
+    parser.add_argument("--real-time-factor", type=float, default=2.0,
+                        help="sim pacing (0 = as fast as possible; the default 2 leaves the "
+                             "odometry and the driver slack on a loaded machine)")
     parser.add_argument("--out", default="", help="output folder (default runs/square-<time>)")
     args = parser.parse_args(argv)
     args.modes = [m.strip() for m in args.modes.split(",")]

@@ -26,6 +26,7 @@ class SimConfig:
     lidar_range_min: float = 0.10      # [m]
     lidar_range_max: float = 30.0      # [m]
     lidar_noise_sd: float = 0.01       # [m]
+    lidar_backend: str = "analytic"    # analytic (planar, upright worlds) | pybullet
     # imu
     imu_gyro_noise_sd: float = 0.0     # [rad/s]
     imu_accel_noise_sd: float = 0.0    # [m/s^2]

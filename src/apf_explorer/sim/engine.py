@@ -13,7 +13,7 @@ from apf_explorer.sim.config import SimConfig  # noqa: F401 (re-exported)
 from apf_explorer.sim.pid import WheelPID
 from apf_explorer.sim.robot import PyBulletRobot
 from apf_explorer.sim.sensors import CameraModel, ImuModel, LidarModel
-from apf_explorer.sim import world as world_builder
+from apf_explorer.sim import raycast2d, world as world_builder
 
 GRAVITY = 9.81  # [m/s^2]
 
@@ -48,6 +48,9 @@ class Simulation:
         self._projection = pb.computeProjectionMatrixFOV(
             math.degrees(self.camera.vfov), self.camera.width / self.camera.height,
             self.camera.near, self.camera.far)
+        self.raycaster = None
+        if config.lidar_backend == "analytic" and raycast2d.supports(world):
+            self.raycaster = raycast2d.PlanarRaycaster(world)
         self.steps = 0
         self.command = np.zeros(2)
         self.torques = np.zeros(2)
@@ -98,6 +101,10 @@ class Simulation:
     def scan(self):
         """Lidar ranges [m] (float32, inf where nothing is hit) from the hokuyo frame."""
         pos, quat = self.robot.link_state("hokuyo")
+        if self.raycaster is not None:
+            return self.lidar.ranges_from_distances(
+                self.raycaster.cast(pos, self.lidar.planar_directions(quat),
+                                    self.lidar.range_min, self.lidar.range_max))
         start, end = self.lidar.rays(pos, quat)
         hits = pb.rayTestBatch(start.tolist(), end.tolist(), physicsClientId=self.client)
         fractions = np.fromiter((h[2] for h in hits), dtype=float, count=len(hits))

@@ -20,6 +20,7 @@ import threading
 import time
 
 import rospy
+from rospy.rostime import _set_rostime
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -90,6 +91,8 @@ class SimNode:
             lidar_range_min=P.checked(get, "~lidar_range_min", 0.10, minimum=0.0),
             lidar_range_max=P.positive(get, "~lidar_range_max", 30.0),
             lidar_noise_sd=P.checked(get, "~lidar_noise_sd", 0.01, minimum=0.0),
+            lidar_backend=P.checked(get, "~lidar_backend", "analytic", str,
+                                    choices=("analytic", "pybullet")),
             imu_gyro_noise_sd=P.checked(get, "~imu_gyro_noise_sd", 0.0, minimum=0.0),
             imu_accel_noise_sd=P.checked(get, "~imu_accel_noise_sd", 0.0, minimum=0.0),
             imu_yaw_noise_sd=P.checked(get, "~imu_yaw_noise_sd", 0.0, minimum=0.0),
@@ -349,6 +352,7 @@ class SimNode:
                 stamp = rospy.Time.from_sec(t)
                 self.m_clock.clock = stamp
                 self.p_clock.publish(self.m_clock)
+                _set_rostime(stamp)     # this node's own clock, without subscribing to it
                 self._pace(t)
             else:
                 stamp = None
@@ -380,7 +384,10 @@ class SimNode:
 
 def main():
     def _main():
-        rospy.init_node("sim")
+        # The simulator is the source of /clock: it must not subscribe to its own /clock
+        # (a thread deserialising 400 messages a second); it sets rospy's time itself.
+        rospy.init_node("sim", disable_rostime=True)
+        _set_rostime(rospy.Time(0))
         node = SimNode()
         rospy.loginfo("sim: world %s loaded, %d models; stepping at %.0f Hz"
                       % (node.world_path, len(node.world.models), 1.0 / node.cfg.physics_dt))

@@ -45,6 +45,22 @@ class LidarModel:
         origin = np.asarray(position, dtype=float)
         return origin + dirs * self.range_min, origin + dirs * self.range_max
 
+    def planar_directions(self, quaternion):
+        """Unit ray directions (samples x 2) in the world's horizontal plane, for the
+        sensor's heading (its yaw; the scan plane is taken as horizontal)."""
+        rot = quat_to_matrix(quaternion)
+        yaw = np.arctan2(rot[1, 0], rot[0, 0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy = self._dirs[:, 0], self._dirs[:, 1]
+        return np.stack([c * dx - s * dy, s * dx + c * dy], axis=1)
+
+    def ranges_from_distances(self, distances):
+        """Noisy ranges [m] (float32) from exact distances, inf kept where there is no hit."""
+        distances = np.asarray(distances, dtype=float)
+        hit = np.isfinite(distances)
+        fractions = np.where(hit, (distances - self.range_min) / (self.range_max - self.range_min), 0.0)
+        return self.ranges(fractions, hit)
+
     def ranges(self, fractions, hit):
         """Ranges [m] from hit fractions along (range_min..range_max); inf where no hit.
 

@@ -1,0 +1,56 @@
+# Parameters of the slam_gmapping node (apf_explorer.mapping.node.SlamGmapping), loaded
+# into its private namespace by launch/mapping.launch. Technical report chapter 7.
+# Names and meanings are slam_gmapping's where it has them; the values are chosen for
+# worlds/rooms.world (20 x 20 m, three rooms) and the simulated Hokuyo (720 beams over
+# 180 deg, 0.10..30 m, 40 Hz).
+
+# -- frames (REP 105) ----------------------------------------------------------------
+base_frame: robot_footprint   # the robot's base frame (odometry child frame)
+odom_frame: odom              # the odometry frame
+map_frame: map                # the frame the map is in; tf map -> odom is ours
+
+# -- timing ------------------------------------------------------------------------------
+transform_publish_period: 0.05 # [s] tf map -> odom period, stamped one period ahead (0 = off)
+map_update_interval: 2.0       # [s sim] between /map publications (gmapping: 5; the map is
+                               #   cheap to publish here and the planner may want it fresh)
+tf_timeout: 0.1                # [s sim] wait for tf odom -> base at a scan's stamp
+warn_period: 5.0               # [s] throttle of repeated warnings
+
+# -- map geometry ------------------------------------------------------------------------
+delta: 0.05          # [m] cell size (gmapping's default; 1/4 of the wall thickness)
+xmin: -12.0          # [m] initial extent in the map frame (= odom at the start = the world
+ymin: -12.0          #   frame when the robot starts at the base): the walls are at +-10.1 and
+xmax: 12.0           #   two stick out to -12.4 and 12.5 (behind other walls, never seen);
+ymax: 12.0           #   the map grows in 2 m blocks if a beam reaches beyond
+max_map_size: 100.0  # [m] the map never grows wider or taller than this
+occ_thresh: 0.25     # [-] a cell with hits / (hits + misses) above this is occupied
+
+# -- laser ranges ---------------------------------------------------------------------------
+maxRange: 0.0        # [m] readings above it count as "no return"; 0 = first scan's
+                     #   range_max - 0.01 (gmapping's default) = 29.99 m
+maxUrange: 12.0      # [m] beams are used up to here: longer ones clear cells up to it and
+                     #   mark nothing. 12 m reaches across the base area and every room from
+                     #   its door while keeping the effect of a yaw error small (0.01 rad ->
+                     #   12 cm = 2.4 cells at the far end)
+
+# -- when a scan is processed (any one suffices) --------------------------------------------
+linearUpdate: 0.2    # [m] travelled since the last processed scan (gmapping: 1.0; the robot
+                     #   drives at ~0.5 m/s, so about 2.5 matched scans per second)
+angularUpdate: 0.1   # [rad] turned since the last processed scan (gmapping: 0.5; turns on the
+                     #   spot at 0.5 rad/s are where passive odometry's yaw drifts)
+temporalUpdate: -1.0 # [s] time since the last processed scan; negative = off (gmapping)
+particles: 1         # [-] one scan-matched hypothesis; no particle filter (only 1 accepted)
+
+# -- scan matcher (apf_explorer.mapping.matcher) -------------------------------------------
+scan_matching: true  # false = map from odometry alone (the benchmark's "no matching" rows)
+sigma: 0.05          # [m] end-point error of the score exp(-d^2 / (2 sigma^2)) (gmapping: 0.05)
+lstep: 0.05          # [m] first translation step of the hill climbing (gmapping: 0.05)
+astep: 0.05          # [rad] first rotation step (gmapping: 0.05)
+iterations: 5        # [-] step halvings before the climb stops (gmapping: 5): 1.6 mm, 0.09 deg
+coarse_levels: 2     # [-] coarser climbs first, sigma and steps doubled per level (capture
+                     #   range ~0.3 m / 0.2 rad instead of ~0.1 m / 0.05 rad)
+lskip: 0             # [-] use every (lskip + 1)-th beam in the matcher (gmapping: 0)
+minimumScore: 0.3    # [0..1] mean per-beam score below which the match is refused and the
+                     #   odometry pose used (gmapping's minimumScore is a sum, default 0)
+max_correction_linear: 0.5   # [m] a match this far from the odometry prediction is refused
+max_correction_angular: 0.35 # [rad] (about 20 deg) same for the heading

@@ -1,0 +1,32 @@
+<?xml version="1.0"?>
+<!-- slam_gmapping-compatible mapping (report chapter 7): /scan + tf odom -> robot_footprint ->
+     hokuyo  ->  /map, /map_metadata (latched), service /dynamic_map, tf map -> odom.
+     roslaunch apf_explorer mapping.launch [scan_matching:=true|false]
+     Save the map afterwards:  rosrun apf_explorer map_saver -f /abs/path/NAME -->
+<launch>
+  <arg name="scan_topic" default="/scan" doc="the LaserScan topic to map from"/>
+  <arg name="base_frame" default="robot_footprint" doc="the robot's base frame"/>
+  <arg name="odom_frame" default="odom" doc="the odometry frame"/>
+  <arg name="map_frame" default="map" doc="the map frame (tf map -> odom is published)"/>
+  <arg name="scan_matching" default="true"
+       doc="correct the odometry by matching each processed scan against the map so far"/>
+  <arg name="transform_publish_period" default="0.05"
+       doc="[s] period of tf map -> odom; 0 = do not publish it"/>
+  <arg name="ns" default="/"
+       doc="namespace of the node and of map, map_metadata, dynamic_map (a second instance, e.g. for comparisons, goes elsewhere)"/>
+  <arg name="use_sim_time" default="true" doc="run on simulated time (/clock)"/>
+
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+
+  <group ns="$(arg ns)">
+  <node pkg="apf_explorer" type="slam_gmapping" name="slam_gmapping" output="screen">
+    <rosparam command="load" file="$(find apf_explorer)/config/mapping.yaml"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
+    <param name="odom_frame" value="$(arg odom_frame)"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="scan_matching" value="$(arg scan_matching)"/>
+    <param name="transform_publish_period" value="$(arg transform_publish_period)"/>
+    <remap from="scan" to="$(arg scan_topic)"/>
+  </node>
+  </group>
+</launch>

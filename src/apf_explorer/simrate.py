@@ -1,0 +1,63 @@
+"""Periodic loops in simulated time that do not lose ticks.
+
+`rospy.Rate` drops the ticks it is late for (after two periods it resets), so a node
+starved of CPU for a moment, which happens on a loaded 2-core machine while the
+simulator runs as fast as it can, publishes fewer messages than its rate. A
+`SimTicker` instead returns every tick boundary that has passed (phase-locked to
+t = 0: a 200 Hz loop runs at t = 0.005 k exactly), so the caller runs one cycle per
+tick with that tick's stamp and catches up after a stall. Beyond ``max_catch_up``
+seconds of backlog it skips to the present and counts the skipped ticks.
+"""
+import math
+
+import rospy
+
+
+class TimeJumpedBack(Exception):
+    """Simulated time moved backwards (e.g. /gazebo/reset_simulation)."""
+
+
+class SimTicker:
+    """``wait()`` blocks until the next tick and returns the list of due tick stamps."""
+
+    def __init__(self, rate, max_catch_up=0.1):
+        if not rate > 0:
+            raise ValueError("rate must be > 0")
+        self.period = 1.0 / rate
+        self.max_ticks = max(1, int(round(max_catch_up * rate)))
+        self.skipped = 0
+        self._next = None      # index of the next tick to run
+        self._last_now = None
+
+    def reset(self):
+        self._next = None
+        self._last_now = None
+
+    def _index_at(self, t):
+        return int(math.floor(t / self.period + 1e-6))
+
+    def wait(self):
+        cond = rospy.rostime.get_rostime_cond()
+        while True:
+            now = rospy.get_time()
+            if self._last_now is not None and now < self._last_now:
+                before = self._last_now
+                self.reset()
+                raise TimeJumpedBack("simulated time moved back from %.3f to %.3f s"
+                                     % (before, now))
+            self._last_now = now
+            if self._next is None:
+                self._next = self._index_at(now) + 1
+            if now + 1e-9 >= self._next * self.period or rospy.is_shutdown():
+                break
+            with cond:
+                cond.wait(0.2)
+        if rospy.is_shutdown():
+            raise rospy.ROSInterruptException("shutdown")
+        last_due = self._index_at(now)
+        first = self._next
+        if last_due - first + 1 > self.max_ticks:
+            self.skipped += last_due - self.max_ticks + 1 - first
+            first = last_due - self.max_ticks + 1
+        self._next = last_due + 1
+        return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
