@@ -13,7 +13,8 @@ map_frame: map                # the frame the map is in; tf map -> odom is ours
 transform_publish_period: 0.05 # [s] tf map -> odom period, stamped one period ahead (0 = off)
 map_update_interval: 2.0       # [s sim] between /map publications (gmapping: 5; the map is
                                #   cheap to publish here and the planner may want it fresh)
-tf_timeout: 0.1                # [s sim] wait for tf odom -> base at a scan's stamp
+tf_timeout: 0.5                # [s sim] wait for tf odom -> base at a scan's stamp (the odometry
+                               #   lags when the CPU is busy; scans arriving meanwhile are dropped)
 warn_period: 5.0               # [s] throttle of repeated warnings
 
 # -- map geometry ------------------------------------------------------------------------

@@ -44,6 +44,8 @@ camera_height: 480         # [px]
 camera_hfov: 1.047         # [rad]
 camera_near: 0.1           # [m]
 camera_far: 20.0           # [m]
+camera_process: true       # render in a second process (uses the other core; frames are
+                           # stamped with the time of their pose); false: in the sim's loop
 
 # True robot geometry, to reproduce systematic odometry errors on purpose (report ch. 4,
 # UMBmark). 0 = nominal (the URDF's: separation 0.4 m, radii 0.1 m). The odometry keeps

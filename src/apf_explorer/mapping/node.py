@@ -74,7 +74,7 @@ def read_params(get_param):
     p['transform_publish_period'] = params.checked(get_param, '~transform_publish_period',
                                                    0.05, minimum=0.0)
     p['map_update_interval'] = params.positive(get_param, '~map_update_interval', 2.0)
-    p['tf_timeout'] = params.checked(get_param, '~tf_timeout', 0.1, minimum=0.0)
+    p['tf_timeout'] = params.checked(get_param, '~tf_timeout', 0.5, minimum=0.0)
     p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
     # map geometry
     p['delta'] = params.checked(get_param, '~delta', 0.05, minimum=0.005, maximum=1.0)
@@ -159,7 +159,7 @@ class SlamGmapping(object):
 
     - frames ``~base_frame`` robot_footprint, ``~odom_frame`` odom, ``~map_frame`` map;
     - ``~transform_publish_period`` [s] 0.05 (0 = no tf), ``~map_update_interval`` [s]
-      2.0, ``~tf_timeout`` [s] 0.1 (wait for the odometry tf at a scan's stamp),
+      2.0, ``~tf_timeout`` [s] 0.5 (wait for the odometry tf at a scan's stamp),
       ``~warn_period`` [s] 5.0;
     - map: ``~delta`` [m] 0.05, ``~xmin`` ``~ymin`` ``~xmax`` ``~ymax`` [m] -12/-12/12/12
       (initial extent; the map grows as gmapping's), ``~max_map_size`` [m] 100,
@@ -237,12 +237,19 @@ class SlamGmapping(object):
         period = self.cfg['transform_publish_period']
         delay = rospy.Duration.from_sec(period)
         rate = rospy.Rate(1.0 / period)
+        last = None
         while not rospy.is_shutdown():
             try:
-                self.tf_broadcaster.sendTransform(self._transform_msg(rospy.Time.now() + delay))
+                now = rospy.Time.now()
+                if last is not None and now < last:
+                    last = None                      # simulated time jumped back
+                if last is None or now > last:       # one transform per stamp (tf2 drops repeats)
+                    self.tf_broadcaster.sendTransform(self._transform_msg(now + delay))
+                    last = now
                 rate.sleep()
             except rospy.ROSTimeMovedBackwardsException:
                 rate = rospy.Rate(1.0 / period)
+                last = None
             except rospy.ROSInterruptException:
                 break
 

@@ -116,10 +116,14 @@ class Simulation:
         pos, quat, lin, ang = self.robot.link_state("imu", velocity=True)
         return self.imu.reading(self.time, quat, lin, ang)
 
-    def render(self):
-        """(rgb HxWx3 uint8, depth HxW float32 [m]) from the camera link."""
+    def camera_pose(self):
+        """(eye, target, up) of the camera link for the view matrix."""
         pos, quat = self.robot.link_state("camera")
-        eye, target, up = self.camera.view_target_up(pos, quat)
+        return self.camera.view_target_up(pos, quat)
+
+    def render(self):
+        """(rgb HxWx3 uint8, depth HxW float32 [m]) from the camera link, in this process."""
+        eye, target, up = self.camera_pose()
         view = pb.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
         _, _, rgba, zbuf, _ = pb.getCameraImage(
             self.camera.width, self.camera.height, view, self._projection,

@@ -131,6 +131,10 @@ class SimNode:
         self.sim = Simulation(cfg, world, urdf, gui=self.gui)
         self.world = world
         self.cfg = cfg
+        self.renderer = None
+        if P.checked(get, "~camera_process", True, bool):
+            from apf_explorer.sim.renderer import RenderProcess
+            self.renderer = RenderProcess(self.world_path, None, self.sim.camera)
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
         self.timers["rtf"] = Periodic(1.0)
         self._lock = threading.Lock()
@@ -287,15 +291,34 @@ class SimNode:
         self.p_gt.publish(m)
 
     def _publish_camera(self, stamp):
+        """At a camera tick: render (in the render process when there is one) and publish."""
         want_rgb = self.p_rgb.get_num_connections() > 0
         want_depth = self.p_depth.get_num_connections() > 0
-        if want_rgb or want_depth or self.p_info.get_num_connections() > 0:
-            self.m_info.header.stamp = stamp
-            self.p_info.publish(self.m_info)
+        if self.renderer is not None:
+            frame = self.renderer.collect()     # the previous frame, if still in flight
+            if frame is not None:
+                self._send_frame(*frame)
+            if want_rgb or want_depth:
+                self.renderer.request(stamp, *self.sim.camera_pose())
+                return
         if not (want_rgb or want_depth):
+            if self.p_info.get_num_connections() > 0:
+                self.m_info.header.stamp = stamp
+                self.p_info.publish(self.m_info)
             return
         rgb, depth = self.sim.render()
+        self._send_frame(stamp, rgb, depth)
+
+    def _poll_renderer(self):
+        if self.renderer is not None and self.renderer.ready():
+            self._send_frame(*self.renderer.collect())
+
+    def _send_frame(self, stamp, rgb, depth):
+        want_rgb = self.p_rgb.get_num_connections() > 0
+        want_depth = self.p_depth.get_num_connections() > 0
         cam = self.sim.camera
+        self.m_info.header.stamp = stamp
+        self.p_info.publish(self.m_info)
         if want_rgb:
             self.p_rgb.publish(Image(header=self._hdr(stamp), height=cam.height, width=cam.width,
                                      encoding="rgb8", is_bigendian=0, step=3 * cam.width,
@@ -315,6 +338,8 @@ class SimNode:
             requests, self._requests = self._requests, []
         for what, done in requests:
             if what == "reset":
+                if self.renderer is not None:
+                    self.renderer.collect()      # a frame of the old time line: drop it
                 self.sim.reset()
                 for timer in self.timers.values():
                     timer.reset()
@@ -334,6 +359,8 @@ class SimNode:
             if not rospy.core.is_shutdown_requested():  # publishers close on shutdown
                 raise
         finally:
+            if self.renderer is not None:
+                self.renderer.close()
             self.sim.close()
 
     def _loop(self):
@@ -354,6 +381,7 @@ class SimNode:
                 self.p_clock.publish(self.m_clock)
                 _set_rostime(stamp)     # this node's own clock, without subscribing to it
                 self._pace(t)
+                self._poll_renderer()
             else:
                 stamp = None
             if stamp is None:
