@@ -10,6 +10,7 @@ catkin_install_python(PROGRAMS
   nodes/sim
   nodes/odometry
   nodes/square_benchmark
+  nodes/path_publisher
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

@@ -12,6 +12,7 @@ setup(**generate_distutils_setup(
         'apf_explorer.mapping',
         'apf_explorer.analysis',
         'apf_explorer.testing',
+        'apf_explorer.viz',
     ],
     package_dir={'': 'src'},
 ))

@@ -1,0 +1,32 @@
+<?xml version="1.0"?>
+<!-- ArUco marker publisher (aruco_ros's marker_publisher interface) on the simulator's RGB camera.
+     roslaunch apf_explorer aruco.launch [marker_size:=0.09] [reference_frame:=robot_footprint]
+     Outputs: /aruco_marker_publisher/markers_list, markers, result, debug. -->
+<launch>
+  <arg name="marker_size" default="0.09"
+       doc="printed side of the markers [m], black border included (the original's aruco.launch: 0.09)"/>
+  <arg name="dictionary" default="DICT_ARUCO_ORIGINAL"
+       doc="OpenCV predefined ArUco dictionary name"/>
+  <arg name="reference_frame" default=""
+       doc="frame of the ~markers poses, via tf2; empty = the camera frame"/>
+  <arg name="camera_frame" default=""
+       doc="camera frame of the poses; empty = the image's header.frame_id"/>
+  <arg name="image" default="/camera/rgb/image_raw" doc="image topic remapped to the node's 'image'"/>
+  <arg name="camera_info" default="/camera/rgb/camera_info"
+       doc="camera_info topic remapped to the node's 'camera_info'"/>
+  <arg name="config" default="$(find apf_explorer)/config/aruco.yaml"
+       doc="detector parameters file"/>
+  <arg name="use_sim_time" default="true" doc="run on simulated time (/clock from the simulator)"/>
+
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+
+  <node pkg="apf_explorer" type="aruco_marker_publisher" name="aruco_marker_publisher" output="screen">
+    <rosparam command="load" file="$(arg config)"/>
+    <remap from="image" to="$(arg image)"/>
+    <remap from="camera_info" to="$(arg camera_info)"/>
+    <param name="marker_size" value="$(arg marker_size)"/>
+    <param name="dictionary" type="str" value="$(arg dictionary)"/>
+    <param name="reference_frame" type="str" value="$(arg reference_frame)"/>
+    <param name="camera_frame" type="str" value="$(arg camera_frame)"/>
+  </node>
+</launch>

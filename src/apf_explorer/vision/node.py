@@ -1,0 +1,376 @@
+"""The ``aruco_marker_publisher`` node: aruco_ros's ``marker_publisher`` on OpenCV.
+
+Technical report chapter 5: the robot learns which room it found from the id of the
+ArUco marker its camera sees. Debian ships no aruco_ros, so this node keeps its interface
+(node name, private topics, ``markers_list`` semantics) on top of
+:mod:`apf_explorer.vision.detector` (OpenCV's ArucoDetector and solvePnP IPPE_SQUARE),
+which holds all the logic; this module only does ROS I/O, parameters and tf2.
+
+Topics (relative names; launch/aruco.launch remaps ``image`` and ``camera_info`` from
+/camera/rgb/image_raw and /camera/rgb/camera_info, as the original did):
+
+- subscribes ``image`` (sensor_msgs/Image, queue 1: rgb8, bgr8, rgba8, bgra8, mono8, 8UC1,
+  8UC3, 8UC4, mono16, 16UC1), ``camera_info`` (sensor_msgs/CameraInfo);
+- publishes, in its private namespace, for every processed image:
+  ``~markers_list`` (std_msgs/UInt32MultiArray): the ids seen, sorted, empty ``data``
+  when none is seen;
+  ``~markers`` (visualization_msgs/MarkerArray): one CUBE marker per detection, ``id``
+  = the ArUco id, ``ns`` 'aruco', ``text`` the id, ``pose`` the marker centre (OpenCV
+  marker axes: x right, y up, z out of the printed face) in the camera frame or in
+  ``~reference_frame``, scale = marker_size x marker_size x 1 mm, header stamp = the
+  image's; only when at least one marker with a pose is seen (aruco_ros sends its own
+  aruco_msgs/MarkerArray, which Debian lacks; this type keeps id and pose together and
+  shows in rviz);
+  ``~result`` (rgb8): the image with outlines, ids and axes, only built while subscribed;
+  ``~debug`` (mono8): the first adaptive-threshold image, only built while subscribed.
+
+Like aruco_ros, an image is not processed at all while no output has a subscriber.
+"""
+import threading
+import time
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import Vector3
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import ColorRGBA, UInt32MultiArray
+from visualization_msgs.msg import Marker, MarkerArray
+
+from apf_explorer import params
+from apf_explorer.errors import run_main
+from apf_explorer.vision.detector import (CORNER_REFINEMENTS, DEFAULT_DICTIONARY,
+                                          DETECTOR_PARAMS, DetectorConfigError, ImageError,
+                                          Intrinsics, MarkerDetector, UnsupportedEncoding,
+                                          compose, decode_image, dictionary_names,
+                                          encode_image)
+
+PROG = 'aruco_marker_publisher'
+
+
+def _frame(get_param, name, default):
+    value = params.checked(get_param, name, default, str)
+    if value.startswith('/') or value.strip() != value or ' ' in value:
+        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (no leading '/', "
+                                "no spaces) or '' " % (name, value))
+    return value
+
+
+def read_params(get_param):
+    """Read and check every private parameter with ``get_param(name, default)``.
+
+    Returns (node settings dict, detector settings dict), keys without '~'. Raises
+    apf_explorer.params.ParamError (a UserError) with one line naming the culprit. Needs
+    no ROS master when ``get_param`` is a plain function.
+    """
+    p = {}
+    p['dictionary'] = params.checked(get_param, '~dictionary', DEFAULT_DICTIONARY, str,
+                                     choices=dictionary_names())
+    p['marker_size'] = params.positive(get_param, '~marker_size', 0.09)
+    p['image_is_rectified'] = params.checked(get_param, '~image_is_rectified', True, bool)
+    p['camera_frame'] = _frame(get_param, '~camera_frame', '')
+    p['reference_frame'] = _frame(get_param, '~reference_frame', '')
+    p['transform_timeout'] = params.checked(get_param, '~transform_timeout', 0.1, float,
+                                            minimum=0.0, maximum=10.0)
+    p['marker_lifetime'] = params.checked(get_param, '~marker_lifetime', 0.5, float,
+                                          minimum=0.0)
+    p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
+    p['stats_period'] = params.checked(get_param, '~stats_period', 60.0, float, minimum=0.0)
+    det = {}
+    for name, _, kind, default, lo, hi in DETECTOR_PARAMS:
+        if name == 'corner_refinement':
+            det[name] = params.checked(get_param, '~' + name, default, str,
+                                       choices=list(CORNER_REFINEMENTS))
+        elif kind is bool:
+            det[name] = params.checked(get_param, '~' + name, default, bool)
+        else:
+            det[name] = params.checked(get_param, '~' + name, default, kind, minimum=lo,
+                                       maximum=hi)
+    return p, det
+
+
+class Stats:
+    """Latency (image stamp -> markers_list publication, simulated time) and thread CPU
+    time per processed frame, summarised and reset every ``period`` simulated seconds."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.frames = self.with_markers = 0
+        self.latency_sum = self.latency_max = 0.0
+        self.cpu_sum = self.cpu_max = 0.0
+
+    def add(self, latency, cpu, seen):
+        self.frames += 1
+        self.with_markers += bool(seen)
+        self.latency_sum += latency
+        self.latency_max = max(self.latency_max, latency)
+        self.cpu_sum += cpu
+        self.cpu_max = max(self.cpu_max, cpu)
+
+    def line(self):
+        n = max(self.frames, 1)
+        return ("%d frames (%d with markers): latency mean %.1f ms, max %.1f ms (simulated); "
+                "cpu mean %.1f ms, max %.1f ms per frame"
+                % (self.frames, self.with_markers, 1e3 * self.latency_sum / n,
+                   1e3 * self.latency_max, 1e3 * self.cpu_sum / n, 1e3 * self.cpu_max))
+
+
+class ArucoMarkerPublisher(object):
+    """aruco_ros-compatible ArUco marker publisher (see the module docstring for topics).
+
+    Private parameters (defaults; the same list, with units and reasons, in
+    config/aruco.yaml):
+
+    - ``~dictionary`` 'DICT_ARUCO_ORIGINAL': any OpenCV predefined dictionary name.
+    - ``~marker_size`` [m] 0.09: printed side, black border included (aruco_ros's default
+      is 0.05; the original's aruco.launch, and ours, set 0.09).
+    - ``~image_is_rectified`` true: use camera_info's P and no distortion (else K and D).
+    - ``~camera_frame`` '': frame of the poses; '' = the image's header.frame_id.
+    - ``~reference_frame`` '': when set, ``~markers`` poses are expressed in this frame via
+      tf2 (transform at the image stamp, waiting up to ``~transform_timeout`` [s] 0.1
+      simulated); a frame whose transform is not available gets no ``~markers`` message.
+    - ``~marker_lifetime`` [s] 0.5: lifetime of the rviz markers (0 = forever).
+    - ``~warn_period`` [s] 5.0: throttle period of repeated warnings (wall-clock while
+      waiting for camera_info, simulated otherwise).
+    - ``~stats_period`` [s] 60.0: simulated period of the latency / CPU summary line in the
+      log (0 = only at shutdown).
+    - detector settings (apf_explorer.vision.detector.DETECTOR_PARAMS):
+      ``~corner_refinement`` 'SUBPIX' (NONE | SUBPIX | CONTOUR | APRILTAG),
+      ``~corner_refinement_win_size`` 5 [px], ``~corner_refinement_max_iterations`` 30,
+      ``~corner_refinement_min_accuracy`` 0.1 [px], ``~adaptive_thresh_win_size_min`` 3,
+      ``~adaptive_thresh_win_size_max`` 23, ``~adaptive_thresh_win_size_step`` 10 [px],
+      ``~adaptive_thresh_constant`` 7 [grey levels], ``~min_marker_perimeter_rate`` 0.03,
+      ``~max_marker_perimeter_rate`` 4.0 [x the larger image side],
+      ``~polygonal_approx_accuracy_rate`` 0.03, ``~min_corner_distance_rate`` 0.05,
+      ``~min_distance_to_border`` 3 [px], ``~min_otsu_std_dev`` 5 [grey levels],
+      ``~perspective_remove_pixel_per_cell`` 4, ``~perspective_remove_ignored_margin_per_cell``
+      0.13, ``~max_erroneous_bits_in_border_rate`` 0.35, ``~error_correction_rate`` 0.6,
+      ``~detect_inverted_marker`` false.
+
+    Behaviour: until the first valid camera_info, images are still searched and
+    ``~markers_list`` published (ids need no intrinsics), but there are no poses and so
+    no ``~markers``; a warning naming the camera_info topic repeats every warn_period
+    seconds of wall-clock time meanwhile (it does not need /clock). An image with an
+    unsupported encoding or inconsistent sizes is skipped with a throttled warning. When
+    simulated time jumps back (a simulator reset) the tf2 buffer is cleared.
+    """
+
+    def __init__(self, get_param=None):
+        cfg, det = read_params(get_param or rospy.get_param)
+        self.cfg = cfg
+        try:
+            self.detector = MarkerDetector(cfg['dictionary'], cfg['marker_size'], **det)
+        except DetectorConfigError as err:
+            raise params.ParamError("parameter %s" % err)
+        self.warn_period = cfg['warn_period']
+        self._intrinsics = None
+        self._info_error = None
+        self._info_lock = threading.Lock()
+        self._last_stamp = None
+        self._skipped_no_info = 0
+        self.stats = Stats()
+        self._stats_total = Stats()
+        self._stats_next = None
+
+        self.pub_list = rospy.Publisher('~markers_list', UInt32MultiArray, queue_size=10)
+        self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=10)
+        self.pub_result = rospy.Publisher('~result', Image, queue_size=1)
+        self.pub_debug = rospy.Publisher('~debug', Image, queue_size=1)
+        self._tf_buffer = None
+        if cfg['reference_frame']:
+            self._tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
+            self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
+        self._info_topic = rospy.resolve_name('camera_info')
+        self._image_topic = rospy.resolve_name('image')
+        self.sub_info = rospy.Subscriber('camera_info', CameraInfo, self._on_info, queue_size=1)
+        # buff_size above one frame, so that queue_size=1 really drops stale frames
+        self.sub_image = rospy.Subscriber('image', Image, self._on_image, queue_size=1,
+                                          buff_size=1 << 24, tcp_nodelay=True)
+        self._stop = threading.Event()
+        self._waiter = threading.Thread(target=self._wait_for_info, daemon=True)
+        self._waiter.start()
+        rospy.on_shutdown(self._shutdown)
+        s = self.detector.settings
+        rospy.loginfo("%s: %s, marker_size %.3f m, corner refinement %s, threshold windows "
+                      "%d..%d step %d, min perimeter rate %.3f; image %s, camera_info %s%s",
+                      PROG, cfg['dictionary'], cfg['marker_size'], s['corner_refinement'],
+                      s['adaptive_thresh_win_size_min'], s['adaptive_thresh_win_size_max'],
+                      s['adaptive_thresh_win_size_step'], s['min_marker_perimeter_rate'],
+                      self._image_topic, self._info_topic,
+                      ", poses in %s" % cfg['reference_frame'] if cfg['reference_frame'] else "")
+
+    # -- camera_info -----------------------------------------------------------------------
+    def _wait_for_info(self):
+        """Wall-clock reminder while no valid camera_info has arrived (works without /clock)."""
+        while not self._stop.wait(self.warn_period):
+            with self._info_lock:
+                if self._intrinsics is not None:
+                    return
+                error, skipped = self._info_error, self._skipped_no_info
+            rospy.logwarn("%s: waiting for camera_info on %s%s (%d images searched without "
+                          "intrinsics: ids only, no poses)", PROG, self._info_topic,
+                          " (last one refused: %s)" % error if error else "", skipped)
+
+    def _on_info(self, msg):
+        try:
+            intrinsics = Intrinsics.from_camera_info(msg.K, msg.D, msg.P, msg.width, msg.height,
+                                                     self.cfg['image_is_rectified'])
+        except ValueError as err:
+            with self._info_lock:
+                self._info_error = str(err)
+            rospy.logwarn_throttle(self.warn_period, "%s: ignoring camera_info on %s: %s"
+                                   % (PROG, self._info_topic, err))
+            return
+        with self._info_lock:
+            first = self._intrinsics is None
+            self._intrinsics = intrinsics
+        if first:
+            rospy.loginfo("%s: camera_info received (%d x %d, fx %.1f px)", PROG,
+                          intrinsics.width, intrinsics.height, intrinsics.camera_matrix[0, 0])
+
+    # -- images ----------------------------------------------------------------------------
+    def _wanted(self):
+        return (self.pub_list.get_num_connections() > 0,
+                self.pub_markers.get_num_connections() > 0,
+                self.pub_result.get_num_connections() > 0,
+                self.pub_debug.get_num_connections() > 0)
+
+    def _on_image(self, msg):
+        start_cpu = time.thread_time()
+        stamp = msg.header.stamp
+        if self._last_stamp is not None and stamp < self._last_stamp:
+            self._time_jumped_back(stamp)
+        self._last_stamp = stamp
+        want_list, want_markers, want_result, want_debug = self._wanted()
+        if not (want_list or want_markers or want_result or want_debug):
+            return
+        try:
+            gray, rgb = decode_image(msg.encoding, msg.width, msg.height, msg.step, msg.data,
+                                     msg.is_bigendian)
+        except UnsupportedEncoding as err:
+            rospy.logwarn_throttle(self.warn_period, "%s: skipping image on %s: %s"
+                                   % (PROG, self._image_topic, err))
+            return
+        except ImageError as err:
+            rospy.logwarn_throttle(self.warn_period, "%s: skipping malformed image on %s: %s"
+                                   % (PROG, self._image_topic, err))
+            return
+        with self._info_lock:
+            intrinsics = self._intrinsics
+            if intrinsics is None:
+                self._skipped_no_info += 1
+        if intrinsics is not None and (intrinsics.width, intrinsics.height) != gray.shape[::-1]:
+            rospy.logwarn_throttle(self.warn_period, "%s: image %d x %d but camera_info %d x %d: "
+                                   "no poses" % (PROG, gray.shape[1], gray.shape[0],
+                                                 intrinsics.width, intrinsics.height))
+            intrinsics = None
+        try:
+            detections = self.detector.detect(gray, intrinsics)
+        except Exception as err:  # noqa: BLE001 - cv2.error on an odd image: skip, never crash
+            rospy.logwarn_throttle(self.warn_period, "%s: detection failed on an image of %s: "
+                                   "%s" % (PROG, self._image_topic, err))
+            return
+        header = msg.header
+        self.pub_list.publish(UInt32MultiArray(data=[d.id for d in detections]))
+        latency = (rospy.Time.now() - stamp).to_sec()
+        if want_markers and any(d.tvec is not None for d in detections):
+            markers = self._marker_array(header, detections)
+            if markers is not None:
+                self.pub_markers.publish(markers)
+        if want_result:
+            colour = rgb if rgb is not None else _grey_to_rgb(gray)
+            self.pub_result.publish(self._image(header, self.detector.draw(colour, detections,
+                                                                           intrinsics)))
+        if want_debug:
+            self.pub_debug.publish(self._image(header, self.detector.threshold_image(gray)))
+        self._account(stamp, latency, time.thread_time() - start_cpu, bool(detections))
+
+    def _time_jumped_back(self, stamp):
+        rospy.loginfo("%s: image stamps went back (%.3f s -> %.3f s): simulation reset"
+                      % (PROG, self._last_stamp.to_sec(), stamp.to_sec()))
+        if self._tf_buffer is not None:
+            self._tf_buffer.clear()
+        self._stats_next = None
+
+    def _marker_array(self, header, detections):
+        frame = self.cfg['camera_frame'] or header.frame_id
+        target = self.cfg['reference_frame']
+        transform = None
+        if target and target != frame:
+            try:
+                tf = self._tf_buffer.lookup_transform(
+                    target, frame, header.stamp, rospy.Duration(self.cfg['transform_timeout']))
+            except (tf2_ros.TransformException, rospy.ROSInterruptException) as err:
+                # ROSInterruptException: shutdown or time moved back while waiting
+                rospy.logwarn_throttle(self.warn_period, "%s: no transform %s -> %s at %.3f s: "
+                                       "%s" % (PROG, frame, target, header.stamp.to_sec(), err))
+                return None
+            t, r = tf.transform.translation, tf.transform.rotation
+            transform = ((t.x, t.y, t.z), (r.x, r.y, r.z, r.w))
+            frame = target
+        out = MarkerArray()
+        size = self.detector.marker_size
+        for det in detections:
+            if det.tvec is None:
+                continue
+            position, orientation = det.position, det.quaternion
+            if transform is not None:
+                position, orientation = compose(transform[0], transform[1], position, orientation)
+            m = Marker()
+            m.header.stamp = header.stamp
+            m.header.frame_id = frame
+            m.ns = 'aruco'
+            m.id = det.id
+            m.type = Marker.CUBE
+            m.action = Marker.ADD
+            (m.pose.position.x, m.pose.position.y, m.pose.position.z) = position
+            (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+             m.pose.orientation.w) = orientation
+            m.scale = Vector3(size, size, 0.001)
+            m.color = ColorRGBA(0.1, 0.9, 0.1, 0.8)
+            m.lifetime = rospy.Duration(self.cfg['marker_lifetime'])
+            m.text = str(det.id)
+            out.markers.append(m)
+        return out
+
+    @staticmethod
+    def _image(header, array):
+        return Image(header=header, **encode_image(array))
+
+    # -- statistics ------------------------------------------------------------------------
+    def _account(self, stamp, latency, cpu, seen):
+        self.stats.add(latency, cpu, seen)
+        self._stats_total.add(latency, cpu, seen)
+        period = self.cfg['stats_period']
+        if period <= 0:
+            return
+        now = stamp.to_sec()
+        if self._stats_next is None:
+            self._stats_next = now + period
+        elif now >= self._stats_next:
+            rospy.loginfo("%s: last %.0f s: %s", PROG, period, self.stats.line())
+            self.stats.reset()
+            self._stats_next = now + period
+
+    def _shutdown(self):
+        self._stop.set()
+        if self._stats_total.frames:
+            rospy.loginfo("%s: total: %s", PROG, self._stats_total.line())
+
+
+def _grey_to_rgb(gray):
+    return np.repeat(gray[:, :, None], 3, axis=2)
+
+
+def _main():
+    rospy.init_node(PROG)
+    ArucoMarkerPublisher()
+    rospy.spin()
+    return 0
+
+
+def main():
+    """Entry point of nodes/aruco_marker_publisher: bad parameters -> one line, exit 2."""
+    run_main(_main, PROG)

@@ -1,0 +1,113 @@
+"""Paths for rviz: the odometry's and the ground truth's trajectories as nav_msgs/Path.
+
+`PathAccumulator` (rospy-free) keeps a pose every ``min_step`` metres (or ``min_turn``
+radians), so a 300 s mission stays a few thousand poses. `PathPublisher` (node
+`path_publisher`) subscribes `odom` and `ground_truth/odom` and publishes `paths/odom`
+(odom frame) and `paths/ground_truth` (the simulator's world frame) at ``~rate``. The
+ground truth is for display only: no planning or control node reads it.
+"""
+import math
+import threading
+
+
+class PathAccumulator:
+    """Decimated list of (stamp, x, y, z, qx, qy, qz, qw) poses."""
+
+    def __init__(self, min_step=0.05, min_turn=0.2, max_poses=20000):
+        self.min_step, self.min_turn, self.max_poses = min_step, min_turn, max_poses
+        self.poses = []
+        self._last_yaw = None
+
+    def add(self, stamp, position, orientation):
+        x, y, z = position
+        qx, qy, qz, qw = orientation
+        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        if self.poses:
+            _, px, py = self.poses[-1][:3]
+            turned = abs(math.atan2(math.sin(yaw - self._last_yaw), math.cos(yaw - self._last_yaw)))
+            if math.hypot(x - px, y - py) < self.min_step and turned < self.min_turn:
+                return False
+        self.poses.append((stamp, x, y, z, qx, qy, qz, qw))
+        self._last_yaw = yaw
+        if len(self.poses) > self.max_poses:      # keep the shape, halve the density
+            self.poses = self.poses[::2]
+        return True
+
+    def clear(self):
+        self.poses = []
+        self._last_yaw = None
+
+
+class PathPublisher:
+    """Node: odometry and ground-truth paths for rviz. Params: ~rate [Hz] (2),
+    ~min_step [m] (0.05), ~min_turn [rad] (0.2)."""
+
+    def __init__(self):
+        import rospy
+        from nav_msgs.msg import Odometry, Path
+        from apf_explorer import params as P
+        self.rospy = rospy
+        get = rospy.get_param
+        self.rate = P.positive(get, "~rate", 2.0)
+        step = P.positive(get, "~min_step", 0.05)
+        turn = P.positive(get, "~min_turn", 0.2)
+        self._lock = threading.Lock()
+        self.paths = {}
+        for name, topic in (("odom", "odom"), ("ground_truth", "ground_truth/odom")):
+            acc = PathAccumulator(step, turn)
+            pub = rospy.Publisher("paths/" + name, Path, queue_size=1, latch=True)
+            self.paths[name] = [acc, pub, None]
+            rospy.Subscriber(topic, Odometry, self._on_odom, callback_args=name, queue_size=20)
+
+    def _on_odom(self, msg, name):
+        acc, _, frame = self.paths[name]
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        with self._lock:
+            if acc.poses and msg.header.stamp.to_sec() < acc.poses[-1][0]:
+                acc.clear()                      # simulated time went back: a new run
+            self.paths[name][2] = msg.header.frame_id
+            acc.add(msg.header.stamp.to_sec(), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+
+    def publish(self):
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Path
+        rospy = self.rospy
+        for name, (acc, pub, frame) in self.paths.items():
+            if frame is None:
+                continue
+            with self._lock:
+                poses = list(acc.poses)
+            path = Path()
+            path.header.frame_id = frame
+            path.header.stamp = rospy.Time.now()
+            for t, x, y, z, qx, qy, qz, qw in poses:
+                ps = PoseStamped()
+                ps.header.frame_id = frame
+                ps.header.stamp = rospy.Time.from_sec(t)
+                ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = x, y, z
+                (ps.pose.orientation.x, ps.pose.orientation.y, ps.pose.orientation.z,
+                 ps.pose.orientation.w) = qx, qy, qz, qw
+                path.poses.append(ps)
+            pub.publish(path)
+
+    def spin(self):
+        from apf_explorer.simrate import SimTicker, TimeJumpedBack
+        ticker = SimTicker(self.rate)
+        while not self.rospy.is_shutdown():
+            try:
+                ticker.wait()
+            except TimeJumpedBack:
+                continue
+            except self.rospy.ROSInterruptException:
+                break
+            self.publish()
+
+
+def main():
+    from apf_explorer.errors import run_main
+
+    def _main():
+        import rospy
+        rospy.init_node("path_publisher")
+        PathPublisher().spin()
+    run_main(_main, "path_publisher")
