@@ -18,7 +18,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PACKAGES := ros-core python3-rospy python3-tf2-ros python3-sensor-msgs python3-nav-msgs \
   python3-visualization-msgs python3-rostest catkin ros-robot-state-publisher python3-std-srvs \
   python3-std-msgs python3-geometry-msgs python3-rosgraph-msgs python3-rosbag python3-roslaunch \
-  python3-venv python3-setuptools rosbash xvfb
+  python3-venv python3-setuptools rosbash rviz xvfb x11-apps imagemagick
 
 PKG_SOURCES := CMakeLists.txt package.xml setup.py $(wildcard nodes/*)
 

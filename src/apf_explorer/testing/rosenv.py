@@ -50,6 +50,7 @@ class RosEnv:
         return False
 
     def start(self, timeout=30.0):
+        self._install_signal_handlers()
         os.environ.update(ROS_MASTER_URI=self.uri, ROS_IP="127.0.0.1", ROS_HOME=self.home,
                           ROS_LOG_DIR=self.env["ROS_LOG_DIR"])
         os.environ.pop("ROS_HOSTNAME", None)
@@ -67,6 +68,20 @@ class RosEnv:
                                                                      self.home))
             time.sleep(0.2)
         raise RuntimeError("roscore did not come up on %s within %.0f s" % (self.uri, timeout))
+
+    @staticmethod
+    def _install_signal_handlers():
+        """SIGTERM / SIGHUP end this process through SystemExit, so `with RosEnv()` and
+        try/finally blocks still stop what was started (Ctrl-C does so already)."""
+        import threading
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def _exit(signum, _frame):
+            raise SystemExit(128 + signum)
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(sig) in (signal.SIG_DFL, None):
+                signal.signal(sig, _exit)
 
     def master_online(self):
         import rosgraph
