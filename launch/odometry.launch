@@ -6,6 +6,9 @@
        doc="yaw source: imu (yaw from the /imu orientation, as the report) or passive (wheel encoders only)"/>
   <arg name="calibration_file" default=""
        doc="absolute path of a UMBmark calibration YAML (apf_explorer.odometry.umbmark); empty = none"/>
+  <arg name="x" default="0.0" doc="initial x [m] in the odom frame (the spawn pose; report eq. 11)"/>
+  <arg name="y" default="0.0" doc="initial y [m] (report eq. 12)"/>
+  <arg name="yaw" default="0.0" doc="initial yaw [rad] (report eq. 13)"/>
   <arg name="use_sim_time" default="true"
        doc="run on simulated time (/clock from the simulator)"/>
 
@@ -19,5 +22,8 @@
     <param name="yaw_source" value="$(arg odometry)"
            unless="$(eval odometry in ('imu', 'passive'))"/>
     <param name="calibration_file" type="str" value="$(arg calibration_file)"/>
+    <param name="initial_x" value="$(arg x)"/>
+    <param name="initial_y" value="$(arg y)"/>
+    <param name="initial_yaw" value="$(arg yaw)"/>
   </node>
 </launch>
