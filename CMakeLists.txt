@@ -11,6 +11,7 @@ catkin_install_python(PROGRAMS
   nodes/odometry
   nodes/square_benchmark
   nodes/path_publisher
+  nodes/mission_supervisor
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

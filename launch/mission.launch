@@ -1,0 +1,65 @@
+<?xml version="1.0"?>
+<!-- The whole mission: simulator, robot_state_publisher, odometry, ArUco, navigation, mapping,
+     paths for rviz, and the mission supervisor (run folder, bag, map, result, report).
+     roslaunch apf_explorer mission.launch marker_id:=8 [rviz:=true] [record:=true]
+     The launch ends when the mission ends; the outcome is in <run_dir>/result.json. -->
+<launch>
+  <arg name="marker_id" default="" doc="id of the marker to find (0..1023: 582 room 1, 26 room 2, 8 room 3); empty = ask on the terminal"/>
+  <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
+  <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
+  <arg name="rviz" default="false" doc="start rviz with rviz/mission.rviz"/>
+  <arg name="record" default="false" doc="record a bag (topics of config/record.yaml) into the run folder"/>
+  <arg name="record_images" default="false" doc="also record the camera and ArUco result images (large)"/>
+  <arg name="bag" default="true" doc="analyse the recorded bag at the end (report.md and figures in the run folder)"/>
+  <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible, 2 twice real time"/>
+  <arg name="odometry" default="imu" doc="odometry yaw source: imu (the report's) or passive (encoders only)"/>
+  <arg name="calibration_file" default="" doc="UMBmark calibration YAML for the odometry; empty = none"/>
+  <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
+  <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
+  <arg name="x" default="0.0" doc="spawn x [m] (the base is 0 0 0)"/>
+  <arg name="y" default="0.0" doc="spawn y [m]"/>
+  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="run_dir" default="" doc="folder for result.json, bag, map and report; empty = runs/date-time"/>
+  <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
+
+  <include file="$(find apf_explorer)/launch/sim.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="gui" value="$(arg gui)"/>
+    <arg name="x" value="$(arg x)"/>
+    <arg name="y" value="$(arg y)"/>
+    <arg name="yaw" value="$(arg yaw)"/>
+    <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+  <include file="$(find apf_explorer)/launch/odometry.launch">
+    <arg name="odometry" value="$(arg odometry)"/>
+    <arg name="calibration_file" value="$(arg calibration_file)"/>
+    <arg name="x" value="$(arg x)"/>
+    <arg name="y" value="$(arg y)"/>
+    <arg name="yaw" value="$(arg yaw)"/>
+  </include>
+  <include file="$(find apf_explorer)/launch/aruco.launch"/>
+  <include if="$(arg mapping)" file="$(find apf_explorer)/launch/mapping.launch"/>
+  <!-- not required here: the supervisor ends the launch once it has saved the results -->
+  <include file="$(find apf_explorer)/launch/navigation.launch">
+    <arg name="marker_id" value="$(arg marker_id)"/>
+    <arg name="profile" value="$(arg profile)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="required" value="false"/>
+  </include>
+
+  <node pkg="apf_explorer" type="path_publisher" name="path_publisher"/>
+
+  <node pkg="apf_explorer" type="mission_supervisor" name="mission_supervisor" output="screen"
+        required="true">
+    <param name="run_dir" type="str" value="$(arg run_dir)"/>
+    <param name="record" value="$(arg record)"/>
+    <param name="record_images" value="$(arg record_images)"/>
+    <param name="analyze" value="$(arg bag)"/>
+    <param name="save_map" value="$(arg mapping)"/>
+  </node>
+
+  <group if="$(arg rviz)">
+    <node pkg="rviz" type="rviz" name="rviz" args="-d $(find apf_explorer)/rviz/mission.rviz"/>
+  </group>
+</launch>

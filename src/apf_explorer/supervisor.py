@@ -1,0 +1,291 @@
+"""The mission supervisor (node `mission_supervisor`, required in launch/mission.launch).
+
+It owns the run folder of a mission and what happens around the navigation node:
+
+- creates the run folder (``~run_dir``; empty: ``runs/<date-time>/`` in the package,
+  or ``~/.ros/apf_explorer/runs/<date-time>/`` where the package is not writable);
+- records a bag there with Debian's ``rosbag record`` when ``~record`` is true, the
+  topics from config/record.yaml (plus its ``images`` with ``~record_images``);
+- shows one progress line while the mission runs (state, room, simulated time,
+  real-time factor, distance driven by odometry), refreshed in place on a terminal;
+- when the navigation node publishes its result (``mission/result``, latched JSON) or
+  disappears without one (then the outcome is ``aborted``), saves the map with
+  map_saver, stops the recorder, writes ``result.json``, runs the bag analysis
+  (``report.md`` and figures) and prints a summary table and the paths it wrote;
+- exits 0 when the mission ended ``found`` or ``not_found``, 1 otherwise, which ends
+  the launch (roslaunch itself exits 0 either way: wrappers read ``result.json``).
+"""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import yaml
+
+PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+NAV_NODE = "/mobile_navigation_node"
+OK_OUTCOMES = ("found", "not_found")
+
+
+def default_run_dir(now=None):
+    """runs/<date-time> in the package if writable, else under ~/.ros/apf_explorer."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now))
+    base = os.path.join(PKG_DIR, "runs")
+    try:
+        os.makedirs(base, exist_ok=True)
+        if os.access(base, os.W_OK):
+            return os.path.join(base, stamp)
+    except OSError:
+        pass
+    return os.path.join(os.path.expanduser("~/.ros/apf_explorer/runs"), stamp)
+
+
+def record_topics(path, images=False):
+    """The topic list of config/record.yaml (and its images when asked)."""
+    with open(path) as fh:
+        cfg = yaml.safe_load(fh) or {}
+    topics = list(cfg.get("topics") or [])
+    if images:
+        topics += list(cfg.get("images") or [])
+    if not topics or not all(isinstance(t, str) and t.startswith("/") for t in topics):
+        from apf_explorer.errors import UserError
+        raise UserError("%s: expected a 'topics' list of absolute topic names" % path)
+    return topics
+
+
+def summary_table(result):
+    """Lines of the end-of-mission summary."""
+    rows = [("outcome", result.get("outcome")), ("reason", result.get("reason")),
+            ("target id", result.get("target_id")),
+            ("found in room", result.get("found_in_room")),
+            ("rooms visited", ", ".join(map(str, result.get("rooms_visited") or [])) or "-"),
+            ("simulated time [s]", result.get("sim_time_s")),
+            ("wall time [s]", result.get("wall_time_s")),
+            ("path length (odometry) [m]", result.get("path_length_m")),
+            ("local minima", result.get("local_minima")),
+            ("contacts", result.get("contacts"))]
+    width = max(len(k) for k, _ in rows)
+    lines = ["+-%s-+-%s-+" % ("-" * width, "-" * 28)]
+    for key, value in rows:
+        lines.append("| %s | %s |" % (key.ljust(width), str("-" if value is None else value)[:28].ljust(28)))
+    lines.append(lines[0])
+    return lines
+
+
+class Supervisor:
+    """See the module docstring. Params: ~run_dir (''), ~record (false),
+    ~record_images (false), ~record_config (config/record.yaml), ~analyze (true),
+    ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120)."""
+
+    def __init__(self):
+        import rospy
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Float64, String, UInt32
+        from apf_explorer import params as P
+        self.rospy = rospy
+        get = rospy.get_param
+        self.run_dir = os.path.abspath(os.path.expanduser(
+            P.checked(get, "~run_dir", "", str).strip() or default_run_dir()))
+        self.record = P.checked(get, "~record", False, bool)
+        self.record_images = P.checked(get, "~record_images", False, bool)
+        self.record_config = P.checked(get, "~record_config",
+                                       os.path.join(PKG_DIR, "config", "record.yaml"), str)
+        self.analyze = P.checked(get, "~analyze", True, bool)
+        self.save_map = P.checked(get, "~save_map", True, bool)
+        self.progress_period = P.positive(get, "~progress_period", 0.5)
+        self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
+        topics = record_topics(self.record_config, self.record_images) if self.record else []
+        os.makedirs(self.run_dir, exist_ok=True)
+        rospy.set_param("/mission/run_dir", self.run_dir)
+        self.tty = sys.stdout.isatty()
+        self._lock = threading.Lock()
+        self.status = "starting"
+        self.result = None
+        self.rtf = float("nan")
+        self.contacts = 0
+        self.distance = 0.0
+        self._last_xy = None
+        self.bag = None
+        self._recorder = None
+        if topics:
+            self.bag = os.path.join(self.run_dir, "mission.bag")
+            self._recorder = subprocess.Popen(
+                ["rosbag", "record", "--quiet", "-O", self.bag] + topics,
+                stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.run_dir, "rosbag.log"), "wb"),
+                stdin=subprocess.DEVNULL, start_new_session=True)
+        rospy.Subscriber("mission/status", String, self._on_status, queue_size=10)
+        rospy.Subscriber("mission/result", String, self._on_result, queue_size=1)
+        rospy.Subscriber("odom", Odometry, self._on_odom, queue_size=50)
+        rospy.Subscriber("sim/real_time_factor", Float64, self._on_rtf, queue_size=2)
+        rospy.Subscriber("sim/contacts", UInt32, self._on_contacts, queue_size=2)
+        self._line("run folder %s%s" % (self.run_dir, ", recording %d topics" % len(topics)
+                                         if topics else ""), final=True)
+
+    # -- callbacks ------------------------------------------------------------------------
+    def _on_status(self, msg):
+        with self._lock:
+            self.status = msg.data
+
+    def _on_result(self, msg):
+        try:
+            result = json.loads(msg.data)
+        except ValueError:
+            self.rospy.logwarn("mission_supervisor: mission/result is not JSON: %r" % msg.data[:80])
+            return
+        with self._lock:
+            self.result = result
+
+    def _on_odom(self, msg):
+        p = msg.pose.pose.position
+        with self._lock:
+            if self._last_xy is not None:
+                step = math.hypot(p.x - self._last_xy[0], p.y - self._last_xy[1])
+                if step < 1.0:        # a reset jumps back to the start: not driving
+                    self.distance += step
+            self._last_xy = (p.x, p.y)
+
+    def _on_rtf(self, msg):
+        self.rtf = msg.data
+
+    def _on_contacts(self, msg):
+        self.contacts = msg.data
+
+    # -- progress -------------------------------------------------------------------------
+    def _line(self, text, final=False):
+        if self.tty and not final:
+            sys.stdout.write("\r\033[K" + text)
+        elif self.tty:
+            sys.stdout.write("\r\033[K" + text + "\n")
+        else:
+            sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+
+    def _progress(self):
+        with self._lock:
+            status, dist = self.status, self.distance
+        return "[mission] %-60s t=%7.1f s  RTF %4.2f  driven %6.1f m  contacts %d" % (
+            status[:60], self.rospy.get_time(), self.rtf, dist, self.contacts)
+
+    def _navigation_alive(self):
+        import rosgraph
+        try:
+            state = rosgraph.Master("/mission_supervisor").getSystemState()
+        except Exception:  # noqa: BLE001 - master gone: the launch is ending
+            return False
+        return any(NAV_NODE in nodes for group in state for _, nodes in group)
+
+    # -- main ---------------------------------------------------------------------------------
+    def run(self):
+        rospy = self.rospy
+        start = time.monotonic()
+        seen_nav = False
+        last_print = 0.0
+        last_plain = 0.0
+        reason = None
+        while not rospy.is_shutdown():
+            time.sleep(0.1)
+            with self._lock:
+                result = self.result
+            if result is not None:
+                break
+            now = time.monotonic()
+            if now - last_print >= 1.0:
+                alive = self._navigation_alive()
+                seen_nav = seen_nav or alive
+                if seen_nav and not alive:
+                    time.sleep(1.0)            # a result published just before exiting
+                    with self._lock:
+                        result = self.result
+                    if result is None:
+                        reason = "the navigation node ended without a result"
+                    break
+                if not seen_nav and now - start > self.startup_timeout:
+                    reason = "the navigation node did not start within %.0f s" % self.startup_timeout
+                    break
+                last_print = now
+            if self.tty:
+                if now - last_plain >= self.progress_period:
+                    self._line(self._progress())
+                    last_plain = now
+            elif now - last_plain >= 10.0:
+                self._line(self._progress())
+                last_plain = now
+        if result is None:
+            result = {"outcome": "aborted",
+                      "reason": reason or "shut down before the mission ended",
+                      "sim_time_s": round(rospy.get_time(), 3)}
+        return self.finish(result)
+
+    def finish(self, result):
+        result = dict(result)
+        result["contacts"] = self.contacts
+        result["run_dir"] = self.run_dir
+        self._line(self._progress(), final=True)
+        written = []
+        if self.save_map:
+            map_base = os.path.join(self.run_dir, "map")
+            saver = subprocess.run(["rosrun", "apf_explorer", "map_saver", "-f", map_base,
+                                    "--timeout", "10"], capture_output=True, text=True)
+            if saver.returncode == 0:
+                written += [map_base + ext for ext in (".pgm", ".yaml", ".png")]
+            else:
+                self._line("map not saved: %s" % (saver.stderr.strip().splitlines() or ["?"])[-1],
+                           final=True)
+        if self._recorder is not None:
+            self._stop_recorder()
+            if os.path.exists(self.bag):
+                written.append(self.bag)
+                result["bag"] = self.bag
+        path = os.path.join(self.run_dir, "result.json")
+        with open(path + ".tmp", "w") as fh:
+            json.dump(result, fh, indent=2)
+            fh.write("\n")
+        os.replace(path + ".tmp", path)
+        written.insert(0, path)
+        if self.analyze and result.get("bag"):
+            report = subprocess.run(["rosrun", "apf_explorer", "analyze_bag", result["bag"],
+                                     "--out", self.run_dir], capture_output=True, text=True)
+            if report.returncode == 0:
+                written.append(os.path.join(self.run_dir, "report.md"))
+            else:
+                self._line("analysis failed: %s" % (report.stderr.strip().splitlines() or ["?"])[-1],
+                           final=True)
+        for line in summary_table(result):
+            self._line(line, final=True)
+        for item in written:
+            self._line("wrote %s" % item, final=True)
+        return 0 if result.get("outcome") in OK_OUTCOMES else 1
+
+    def _stop_recorder(self):
+        """SIGINT so rosbag closes the bag (renames .bag.active), then wait."""
+        proc = self._recorder
+        self._recorder = None
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+
+    def close(self):
+        if self._recorder is not None:
+            self._stop_recorder()
+
+
+def main():
+    from apf_explorer.errors import run_main
+
+    def _main():
+        import rospy
+        rospy.init_node("mission_supervisor")
+        sup = Supervisor()
+        try:
+            return sup.run()
+        finally:
+            sup.close()
+    run_main(_main, "mission_supervisor")
