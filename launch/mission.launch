@@ -10,7 +10,7 @@
   <arg name="rviz" default="false" doc="start rviz with rviz/mission.rviz"/>
   <arg name="record" default="false" doc="record a bag (topics of config/record.yaml) into the run folder"/>
   <arg name="record_images" default="false" doc="also record the camera and ArUco result images (large)"/>
-  <arg name="bag" default="true" doc="analyse the recorded bag at the end (report.md and figures in the run folder)"/>
+  <arg name="bag" default="" doc="path of the recorded bag; empty = mission.bag in the run folder (analysed at the end: report.md and figures)"/>
   <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible, 2 twice real time"/>
   <arg name="odometry" default="imu" doc="odometry yaw source: imu (the report's) or passive (encoders only)"/>
   <arg name="calibration_file" default="" doc="UMBmark calibration YAML for the odometry; empty = none"/>
@@ -55,7 +55,7 @@
     <param name="run_dir" type="str" value="$(arg run_dir)"/>
     <param name="record" value="$(arg record)"/>
     <param name="record_images" value="$(arg record_images)"/>
-    <param name="analyze" value="$(arg bag)"/>
+    <param name="bag" type="str" value="$(arg bag)"/>
     <param name="save_map" value="$(arg mapping)"/>
   </node>
 

@@ -77,7 +77,8 @@ def summary_table(result):
 
 
 class Supervisor:
-    """See the module docstring. Params: ~run_dir (''), ~record (false),
+    """See the module docstring. Params: ~run_dir (''), ~record (false), ~bag ('' = run
+    folder/mission.bag),
     ~record_images (false), ~record_config (config/record.yaml), ~analyze (true),
     ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120)."""
 
@@ -95,6 +96,7 @@ class Supervisor:
         self.record_config = P.checked(get, "~record_config",
                                        os.path.join(PKG_DIR, "config", "record.yaml"), str)
         self.analyze = P.checked(get, "~analyze", True, bool)
+        self.bag_path = P.checked(get, "~bag", "", str).strip()
         self.save_map = P.checked(get, "~save_map", True, bool)
         self.progress_period = P.positive(get, "~progress_period", 0.5)
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
@@ -112,7 +114,9 @@ class Supervisor:
         self.bag = None
         self._recorder = None
         if topics:
-            self.bag = os.path.join(self.run_dir, "mission.bag")
+            self.bag = os.path.abspath(os.path.expanduser(self.bag_path)) if self.bag_path \
+                else os.path.join(self.run_dir, "mission.bag")
+            os.makedirs(os.path.dirname(self.bag), exist_ok=True)
             self._recorder = subprocess.Popen(
                 ["rosbag", "record", "--quiet", "-O", self.bag] + topics,
                 stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.run_dir, "rosbag.log"), "wb"),
