@@ -54,3 +54,5 @@ true_wheel_separation: 0.0 # [m]
 true_left_wheel_radius: 0.0  # [m]
 true_right_wheel_radius: 0.0 # [m]
 wheel_friction: 1.0        # lateral friction coefficient of the driven wheels
+caster_stiffness: 20000.0  # [N/m] soft caster contacts: the weight stays on the driven
+caster_damping: 500.0      # [N s/m]  wheels (rigid casters took 90 % of it: wheels slipped)

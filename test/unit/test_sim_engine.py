@@ -155,3 +155,31 @@ def test_analytic_lidar_falls_back_for_tilted_worlds(tmp_path, urdf):
         assert np.isfinite(sim.scan()[360])
     finally:
         sim.close()
+
+
+def test_weight_rests_on_the_wheels_and_the_robot_stops(tmp_path, urdf):
+    import pybullet as pb
+    sim = make_sim(tmp_path, urdf, wall_face_x=20.0)
+    try:
+        for _ in range(500):
+            sim.step()
+        load = {}
+        names = {v: k for k, v in sim.robot.link_index.items()}
+        for c in pb.getContactPoints(bodyA=sim.robot.body, physicsClientId=sim.client):
+            load[names[c[3]]] = load.get(names[c[3]], 0.0) + c[9]
+        weight = sim.robot.total_mass * 9.81
+        assert load["left_wheel"] + load["right_wheel"] > 0.9 * weight
+        sim.set_command(5.0, 5.0)
+        encoder = 0.0
+        for _ in range(2000):
+            sim.step()
+            encoder += 0.1 * (sim.wheel_vel[0] + sim.wheel_vel[1]) / 2 * sim.cfg.physics_dt
+        sim.set_command(0.0, 0.0)
+        for _ in range(1000):
+            sim.step()
+            encoder += 0.1 * (sim.wheel_vel[0] + sim.wheel_vel[1]) / 2 * sim.cfg.physics_dt
+        # stopped within 1 s (10 PID time constants; rigid casters left it coasting)
+        assert max(abs(v) for v in sim.wheel_vel) < 0.01
+        assert sim.ground_truth()[0][0] == pytest.approx(encoder, abs=0.005)  # no slip
+    finally:
+        sim.close()

@@ -12,6 +12,8 @@ class SimConfig:
     spawn_yaw: float = 0.0             # [rad]
     seed: int = 0                      # noise seed
     wheel_friction: float = 1.0        # lateral friction of the driven wheels
+    caster_stiffness: float = 2e4      # [N/m] soft caster contact (weight stays on the wheels)
+    caster_damping: float = 500.0      # [N s/m]
     # wheel PID (config/controllers.yaml)
     pid_p: float = 100.0
     pid_i: float = 0.01

@@ -31,7 +31,9 @@ class Simulation:
         self.ground = self.built.ground_id
         self.spawn = (config.spawn_x, config.spawn_y, config.spawn_yaw)
         self.robot = PyBulletRobot(self.client, urdf_text, self._spawn_position(),
-                                   config.spawn_yaw, config.wheel_friction)
+                                   config.spawn_yaw, config.wheel_friction,
+                                   caster_stiffness=config.caster_stiffness,
+                                   caster_damping=config.caster_damping)
         radius = 0.1
         inertia = config.effective_inertia or (
             max(self.robot.wheel_inertia) + self.robot.total_mass * radius ** 2 / 2.0)

@@ -79,6 +79,8 @@ class SimNode:
             spawn_yaw=P.checked(get, "~yaw", 0.0),
             seed=P.checked(get, "~seed", 0, int, minimum=0),
             wheel_friction=P.positive(get, "~wheel_friction", 1.0),
+            caster_stiffness=P.checked(get, "~caster_stiffness", 2e4, minimum=0.0),
+            caster_damping=P.checked(get, "~caster_damping", 500.0, minimum=0.0),
             pid_p=P.checked(get, pid + "p", 100.0, minimum=0.0),
             pid_i=P.checked(get, pid + "i", 0.01, minimum=0.0),
             pid_d=P.checked(get, pid + "d", 10.0, minimum=0.0),

@@ -34,9 +34,12 @@ class PyBulletRobot:
 
     wheel_friction: lateral friction of the driven wheels; every other link (casters,
     chassis) is frictionless so the casters are passive, as swivel casters are.
+    casters, caster_stiffness [N/m], caster_damping [N s/m]: soft caster contacts.
     """
 
-    def __init__(self, client, urdf_text, position, yaw, wheel_friction=1.0):
+    def __init__(self, client, urdf_text, position, yaw, wheel_friction=1.0,
+                 casters=("front_caster", "back_caster"), caster_stiffness=2e4,
+                 caster_damping=500.0):
         self.client = client
         fd, self._urdf_path = tempfile.mkstemp(prefix="apf_robot_", suffix=".urdf")
         with os.fdopen(fd, "w") as fh:
@@ -71,6 +74,16 @@ class PyBulletRobot:
                 pb.changeDynamics(self.body, link, mass=FRAMELESS_MASS,
                                   localInertiaDiagonal=[FRAMELESS_MASS * 1e-4] * 3,
                                   physicsClientId=client)
+        # Rigid casters touching the ground with rigid wheels make the load split
+        # indeterminate, and PyBullet put 90 % of the weight on the casters: the wheels
+        # then slipped on every acceleration and the robot coasted after a stop. Soft
+        # caster contacts (a spring [N/m] and damper [N s/m], like a sprung swivel caster)
+        # leave the weight on the driven wheels; the casters only catch the pitch.
+        for name in casters:
+            if name in self.link_index and caster_stiffness > 0:
+                pb.changeDynamics(self.body, self.link_index[name],
+                                  contactStiffness=caster_stiffness,
+                                  contactDamping=caster_damping, physicsClientId=client)
         # PyBullet's default joint motors would hold the wheels: disable them.
         pb.setJointMotorControlArray(self.body, self.wheels, pb.VELOCITY_CONTROL,
                                      forces=[0.0, 0.0], physicsClientId=client)
