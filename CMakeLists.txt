@@ -12,6 +12,7 @@ catkin_install_python(PROGRAMS
   nodes/square_benchmark
   nodes/path_publisher
   nodes/mission_supervisor
+  nodes/analyze_bag
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

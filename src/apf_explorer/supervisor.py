@@ -24,8 +24,6 @@ import sys
 import threading
 import time
 
-import yaml
-
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NAV_NODE = "/mobile_navigation_node"
 OK_OUTCOMES = ("found", "not_found")
@@ -44,15 +42,15 @@ def default_run_dir(now=None):
     return os.path.join(os.path.expanduser("~/.ros/apf_explorer/runs"), stamp)
 
 
-def record_topics(path, images=False):
-    """The topic list of config/record.yaml (and its images when asked)."""
-    with open(path) as fh:
-        cfg = yaml.safe_load(fh) or {}
-    topics = list(cfg.get("topics") or [])
-    if images:
-        topics += list(cfg.get("images") or [])
+def checked_record_topics(path, images=False):
+    """config/record.yaml's topics (apf_explorer.analysis.bag.record_topics), checked."""
+    from apf_explorer.analysis.bag import record_topics
+    from apf_explorer.errors import UserError
+    try:
+        topics = record_topics(path, images)
+    except (OSError, ValueError) as err:
+        raise UserError("%s: cannot read the topic list: %s" % (path, err))
     if not topics or not all(isinstance(t, str) and t.startswith("/") for t in topics):
-        from apf_explorer.errors import UserError
         raise UserError("%s: expected a 'topics' list of absolute topic names" % path)
     return topics
 
@@ -100,7 +98,8 @@ class Supervisor:
         self.save_map = P.checked(get, "~save_map", True, bool)
         self.progress_period = P.positive(get, "~progress_period", 0.5)
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
-        topics = record_topics(self.record_config, self.record_images) if self.record else []
+        topics = (checked_record_topics(self.record_config, self.record_images)
+                  if self.record else [])
         os.makedirs(self.run_dir, exist_ok=True)
         rospy.set_param("/mission/run_dir", self.run_dir)
         self.tty = sys.stdout.isatty()

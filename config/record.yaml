@@ -1,0 +1,34 @@
+# Topics `rosbag record` stores during a mission (record:=true in launch/mission.launch),
+# read back by `rosrun apf_explorer analyze_bag` (apf_explorer.analysis). Everything the
+# analysis (report chapter 8, Figs. 8 and 15-21) needs, without raw images: a 300 s
+# mission is then about 100 MB instead of several GB (640 x 480 rgb8 at 10 Hz alone is
+# 9 MB/s). /clock is not recorded: `rosbag play --clock` regenerates it.
+# Rates are nominal, in simulated time.
+
+topics:
+  # -- odometry and its reference (Figs. 8, 17, 18, 19) --------------------------------
+  - /odom                                   # nav_msgs/Odometry, 200 Hz, odometry node
+  - /ground_truth/odom                      # nav_msgs/Odometry, 100 Hz, simulator (p3d)
+  - /imu                                    # sensor_msgs/Imu, 150 Hz (yaw source, Fig. 19)
+  # -- wheels (Figs. 15, 21) -----------------------------------------------------------
+  - /diff_wheels/vel                        # std_msgs/Float32MultiArray [l, r] rad/s, 200 Hz
+  - /joint_states                           # sensor_msgs/JointState, 50 Hz
+  - /left_wheel_velocity_controller/command   # std_msgs/Float64 rad/s, 100 Hz, no header
+  - /right_wheel_velocity_controller/command  # std_msgs/Float64 rad/s, 100 Hz, no header
+  # -- controller and mission (Fig. 20, outcome) ---------------------------------------
+  - /mobile_navigation_node/tracking_error  # geometry_msgs/PointStamped, eq. 46 on B [m]
+  - /mission/status                         # the navigation node's state line
+  - /aruco_marker_publisher/markers_list    # std_msgs/UInt32MultiArray, ids seen per frame
+  # -- lidar, map, frames (Fig. 16; replay in rviz) ------------------------------------
+  - /scan                                   # sensor_msgs/LaserScan, 40 Hz, ~3 kB each
+  - /map                                    # nav_msgs/OccupancyGrid, latched (mapping node)
+  - /tf                                     # odom -> robot_footprint, map -> odom
+  - /tf_static                              # robot_state_publisher's fixed frames, latched
+  # -- simulator health ----------------------------------------------------------------
+  - /sim/contacts                           # std_msgs/UInt32 running count, 10 Hz
+  - /sim/real_time_factor                   # std_msgs/Float64, once per simulated second
+
+# Added by the launch option that records images (about 9 MB/s of simulated time each).
+images:
+  - /camera/rgb/image_raw                   # sensor_msgs/Image rgb8 640x480, 10 Hz
+  - /aruco_marker_publisher/result          # sensor_msgs/Image, detections drawn, 10 Hz
