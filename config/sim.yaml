@@ -7,6 +7,13 @@ seed: 0                    # noise seed (lidar, imu)
 world_frame: map           # frame of /sim/world_markers and ground truth (world == map at start)
 base_frame: robot_footprint
 
+# Lockstep (sim/lockstep.py): hold simulated time while one of these topics' header
+# stamps lags by more than the slack, so starved nodes never miss ticks. Empty: free
+# running, as Gazebo. mission.launch sets /odom and the navigation's setpoints.
+lockstep_topics: []
+lockstep_slack: 0.02       # [s sim] how far the simulator may run ahead of each topic
+lockstep_timeout: 2.0      # [s wall] a topic silent this long is ignored until it returns
+
 # Spawn pose (launch args x y yaw); the base of the mission is the origin.
 x: 0.0                     # [m]
 y: 0.0                     # [m]

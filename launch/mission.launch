@@ -21,6 +21,8 @@
   <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
   <arg name="run_dir" default="" doc="folder for result.json, bag, map and report; empty = runs/date-time"/>
   <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
+  <arg name="lockstep_topics" default="[/odom, /mobile_navigation_node/setpoint]"
+       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
 
   <include file="$(find apf_explorer)/launch/sim.launch">
     <arg name="world" value="$(arg world)"/>
@@ -30,6 +32,7 @@
     <arg name="yaw" value="$(arg yaw)"/>
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="seed" value="$(arg seed)"/>
+    <arg name="lockstep_topics" value="$(arg lockstep_topics)"/>
   </include>
   <include file="$(find apf_explorer)/launch/odometry.launch">
     <arg name="odometry" value="$(arg odometry)"/>

@@ -9,6 +9,8 @@
   <arg name="real_time_factor" default="1.0"
        doc="pacing: 1 real time, 0 as fast as the machine can, 3 three times real time"/>
   <arg name="seed" default="0" doc="sensor noise seed"/>
+  <arg name="lockstep_topics" default="[]"
+       doc="YAML list of topics (with headers) the simulator waits for, e.g. [/odom]; [] = free running"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="simulator parameters file"/>
 
@@ -29,5 +31,6 @@
     <param name="yaw" value="$(arg yaw)"/>
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
     <param name="seed" value="$(arg seed)"/>
+    <rosparam param="lockstep_topics" subst_value="true">$(arg lockstep_topics)</rosparam>
   </node>
 </launch>

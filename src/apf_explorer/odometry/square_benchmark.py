@@ -142,7 +142,8 @@ def benchmark(args):
         write_sim_config(sim_cfg, args.true_separation, args.true_left_radius,
                          args.true_right_radius)
         sim = env.launch("sim.launch", world=os.path.join(PKG_DIR, "worlds", "empty.world"),
-                         real_time_factor=str(args.real_time_factor), sim_config=sim_cfg)
+                         real_time_factor=str(args.real_time_factor), sim_config=sim_cfg,
+                         lockstep_topics="[/odom]")
         rospy.init_node("square_benchmark", anonymous=True, disable_signals=True)
         log("square benchmark: %d x %.1f m squares per direction; sim wheels: separation "
             "%.4f m, radii L %.4f R %.4f m (nominal 0.4, 0.1); output in %s"

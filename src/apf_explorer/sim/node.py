@@ -16,6 +16,7 @@ SimNode.PARAMS below; each is checked at start and a bad one is a one-line error
 """
 import math
 import os
+import struct
 import threading
 import time
 
@@ -33,6 +34,7 @@ from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.sim import sdf
 from apf_explorer.sim.config import SimConfig
+from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
 
 
@@ -138,6 +140,13 @@ class SimNode:
             from apf_explorer.sim.renderer import RenderProcess
             self.renderer = RenderProcess(self.world_path, None, self.sim.camera)
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
+        lock_topics = P.checked(get, "~lockstep_topics", [], list)
+        if not all(isinstance(x, str) and x for x in lock_topics):
+            raise P.ParamError("parameter lockstep_topics=%r: expected a list of topic names"
+                               % (lock_topics,))
+        self.lockstep = Lockstep(lock_topics,
+                                 slack=P.positive(get, "~lockstep_slack", 0.02),
+                                 timeout=P.positive(get, "~lockstep_timeout", 2.0))
         self.timers["rtf"] = Periodic(1.0)
         self._lock = threading.Lock()
         self._requests = []              # ("reset"|"pause"|"unpause", threading.Event)
@@ -196,6 +205,15 @@ class SimNode:
         rospy.Service("gazebo/pause_physics", Empty, lambda _: self._request("pause"))
         rospy.Service("gazebo/unpause_physics", Empty, lambda _: self._request("unpause"))
         self.p_markers.publish(self._world_markers())
+        for topic in self.lockstep.topics:
+            rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb, callback_args=topic,
+                             queue_size=1)
+
+    def _lockstep_cb(self, msg, topic):
+        try:
+            self.lockstep.update(topic, header_stamp(msg._buff))
+        except struct.error:
+            rospy.logwarn_throttle(10.0, "sim: lockstep topic %s has no header" % topic)
 
     def _command_cb(self, msg, wheel):
         if not math.isfinite(msg.data):
@@ -343,6 +361,7 @@ class SimNode:
                 if self.renderer is not None:
                     self.renderer.collect()      # a frame of the old time line: drop it
                 self.sim.reset()
+                self.lockstep.reset()
                 for timer in self.timers.values():
                     timer.reset()
                 self._pace_origin = None
@@ -382,6 +401,8 @@ class SimNode:
                 self.m_clock.clock = stamp
                 self.p_clock.publish(self.m_clock)
                 _set_rostime(stamp)     # this node's own clock, without subscribing to it
+                if self.lockstep.topics:
+                    self.lockstep.wait(t - tm["clock"].period, rospy.is_shutdown)
                 self._pace(t)
                 self._poll_renderer()
             else:

@@ -1,0 +1,68 @@
+"""Lockstep: the simulator does not run ahead of the nodes that close the loop.
+
+Gazebo (and this simulator by default) advance time whatever the other nodes do; on a
+loaded 2-core machine a starved node then reads stale inputs, misses ticks or lets the
+robot drive on an old command, and the run depends on the machine's load. With lockstep
+topics set, the simulator holds time at each /clock tick while any of those topics'
+latest header stamp is more than ``slack`` seconds behind it (e.g. /odom from the
+odometry, the navigation node's setpoints), so every node sees every tick in time and a
+run gives the same result fast or slow. A topic counts once it has published; one that
+stays silent for ``timeout`` seconds of wall time is released (a dead or stopped node
+must not freeze the simulation) until it publishes again.
+
+The stamps are read from the raw message (rospy.AnyMsg): every message with a Header
+starts with uint32 seq, uint32 secs, uint32 nsecs, so nothing is deserialised.
+"""
+import struct
+import threading
+import time
+
+_STAMP = struct.Struct("<II")
+
+
+def header_stamp(buff):
+    """Stamp [s] of a serialised message that starts with a std_msgs/Header."""
+    secs, nsecs = _STAMP.unpack_from(buff, 4)
+    return secs + nsecs * 1e-9
+
+
+class Lockstep:
+    """Tracks the latest stamps of some topics; ``wait(t)`` blocks while one lags."""
+
+    def __init__(self, topics, slack=0.02, timeout=2.0):
+        self.topics = list(topics)
+        self.slack, self.timeout = float(slack), float(timeout)
+        self.latest = {}          # topic -> (stamp [s], wall time of arrival)
+        self.released = set()
+        self._cond = threading.Condition()
+        self.waited = 0.0         # [s wall] spent holding time, for the record
+
+    def update(self, topic, stamp):
+        with self._cond:
+            self.latest[topic] = (stamp, time.monotonic())
+            self.released.discard(topic)
+            self._cond.notify_all()
+
+    def reset(self):
+        """Simulated time went back: forget the stamps of the old time line."""
+        with self._cond:
+            self.latest.clear()
+            self.released.clear()
+
+    def lagging(self, t, now):
+        for topic, (stamp, arrival) in self.latest.items():
+            if topic in self.released or stamp >= t - self.slack:
+                continue
+            if now - arrival > self.timeout:
+                self.released.add(topic)
+                continue
+            return topic
+        return None
+
+    def wait(self, t, should_stop=lambda: False):
+        """Block until every active topic is within ``slack`` of time ``t``."""
+        start = time.monotonic()
+        with self._cond:
+            while self.lagging(t, time.monotonic()) and not should_stop():
+                self._cond.wait(0.05)
+        self.waited += time.monotonic() - start
