@@ -1,11 +1,14 @@
-"""`make demo`: start the simulation headless on a private master, drive a scripted
-motion with wheel commands, and print what was measured in simulated time.
+"""`make demo`: the worst-case mission (marker 8, in room 3: base, room 1, room 2,
+room 3, base) headless on a private master, recording a bag; at the end the run folder
+holds result.json, the bag, the map and the analysis report, and the demo prints the
+summary table and the paths. Exit status 0 when the marker was found.
 
-Until the navigation node exists this is the demo of the simulator: distance driven by
-ground truth, every sensor's rate, the real-time factor and the contact count.
+`--sim-only` instead drives a scripted motion with wheel commands and prints what the
+simulator measured (distance by ground truth, every sensor's rate, real-time factor).
 """
 import argparse
 import math
+import os
 import sys
 import time
 
@@ -94,13 +97,74 @@ def run_demo(real_time_factor, world):
     return 0
 
 
+def run_mission(marker_id, real_time_factor, world, run_dir, wall_timeout):
+    """mission.launch with recording; progress from /mission/status; the summary."""
+    import json
+    import rospy
+    from std_msgs.msg import String
+    from apf_explorer.supervisor import default_run_dir, summary_table
+    from apf_explorer.testing.probe import TopicLog
+
+    run_dir = os.path.abspath(run_dir or default_run_dir())
+    os.makedirs(run_dir, exist_ok=True)
+    with RosEnv(log_dir=os.path.join(run_dir, "ros")) as env:
+        args = dict(marker_id=marker_id, real_time_factor=real_time_factor, record="true",
+                    run_dir=run_dir)
+        if world:
+            args["world"] = world
+        launch = env.launch("mission.launch", log_name="mission.log", **args)
+        print("demo: mission for marker %s, run folder %s" % (marker_id, run_dir))
+        print("demo: log %s" % launch.log_path)
+        rospy.init_node("apf_demo", anonymous=True, disable_signals=True)
+        status = TopicLog("/mission/status", String, keep=False)
+        deadline = time.monotonic() + wall_timeout
+        last = None
+        tty = sys.stdout.isatty()
+        while launch.poll() is None:
+            if time.monotonic() > deadline:
+                env.terminate(launch)
+                raise UserError("the mission did not end within %.0f s of wall time; see %s"
+                                % (wall_timeout, launch.log_path))
+            line = "[%7.1f s sim] %s" % (rospy.get_time(), status.last.data if status.last else "starting")
+            if tty:
+                sys.stdout.write("\r\033[K" + line[:150])
+                sys.stdout.flush()
+            elif status.last is not None and status.last.data != last:
+                print(line)
+                last = status.last.data
+            time.sleep(0.5)
+        if tty:
+            print()
+        rospy.signal_shutdown("demo done")
+    path = os.path.join(run_dir, "result.json")
+    if not os.path.exists(path):
+        raise UserError("the mission ended without a result (roslaunch status %s); see %s"
+                        % (launch.returncode, launch.log_path))
+    with open(path) as fh:
+        result = json.load(fh)
+    print("\n".join(summary_table(result)))
+    for name in sorted(os.listdir(run_dir)):
+        if name != "ros":
+            print("  %s" % os.path.join(run_dir, name))
+    return 0 if result.get("outcome") == "found" else 1
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--marker-id", default="8", help="marker to search (default 8, the worst case)")
     parser.add_argument("--real-time-factor", type=float, default=0.0,
                         help="sim pacing: 0 as fast as possible (default), 1 real time")
     parser.add_argument("--world", default="", help="SDF world file (default: the rooms)")
+    parser.add_argument("--run-dir", default="", help="run folder (default runs/<date-time>)")
+    parser.add_argument("--wall-timeout", type=float, default=1800.0,
+                        help="give up after this many seconds of wall time")
+    parser.add_argument("--sim-only", action="store_true",
+                        help="only the simulator and a scripted motion (no mission)")
     args = parser.parse_args(argv)
-    run_main(lambda: run_demo(args.real_time_factor, args.world), "demo")
+    if args.sim_only:
+        run_main(lambda: run_demo(args.real_time_factor, args.world), "demo")
+    run_main(lambda: run_mission(args.marker_id, args.real_time_factor, args.world,
+                                 args.run_dir, args.wall_timeout), "demo")
 
 
 if __name__ == "__main__":
