@@ -13,6 +13,8 @@ catkin_install_python(PROGRAMS
   nodes/path_publisher
   nodes/mission_supervisor
   nodes/analyze_bag
+  nodes/slam_gmapping
+  nodes/map_saver
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

@@ -29,10 +29,11 @@ occ_thresh: 0.25     # [-] a cell with hits / (hits + misses) above this is occu
 # -- laser ranges ---------------------------------------------------------------------------
 maxRange: 0.0        # [m] readings above it count as "no return"; 0 = first scan's
                      #   range_max - 0.01 (gmapping's default) = 29.99 m
-maxUrange: 12.0      # [m] beams are used up to here: longer ones clear cells up to it and
-                     #   mark nothing. 12 m reaches across the base area and every room from
-                     #   its door while keeping the effect of a yaw error small (0.01 rad ->
-                     #   12 cm = 2.4 cells at the far end)
+maxUrange: 20.0      # [m] beams are used up to here: longer ones clear cells up to it and
+                     #   mark nothing. The base area is 20 m wide with three cylinders in it:
+                     #   at 8 m the matcher sees too little there and loses track
+                     #   (benchmark replays), 12, 15 and 20 m all work, 20 m best (the
+                     #   matched yaw error, ~0.003 rad, is 6 cm = 1.2 cells at 20 m)
 
 # -- when a scan is processed (any one suffices) --------------------------------------------
 linearUpdate: 0.2    # [m] travelled since the last processed scan (gmapping: 1.0; the robot
@@ -48,10 +49,17 @@ sigma: 0.05          # [m] end-point error of the score exp(-d^2 / (2 sigma^2)) 
 lstep: 0.05          # [m] first translation step of the hill climbing (gmapping: 0.05)
 astep: 0.05          # [rad] first rotation step (gmapping: 0.05)
 iterations: 5        # [-] step halvings before the climb stops (gmapping: 5): 1.6 mm, 0.09 deg
-coarse_levels: 2     # [-] coarser climbs first, sigma and steps doubled per level (capture
-                     #   range ~0.3 m / 0.2 rad instead of ~0.1 m / 0.05 rad)
+coarse_levels: 1     # [-] coarser climbs first, sigma and steps doubled per level (0 fails
+                     #   on the passive-odometry benchmark run; 1 and 2 agree, 1 is finer)
+search_linear: 0.2   # [m] correlative search around the prediction before the climb, half
+search_angular: 0.1  # [rad] widths; grid lstep*2^coarse_levels x astep/2 (225 poses). The
+                     #   odometry's stamps lag its pose by up to ~0.4 s when the CPU is busy:
+                     #   predictions a few degrees and a decimetre off that a greedy climb
+                     #   can miss (0 and 0 = climb from the prediction, as gmapping)
 lskip: 0             # [-] use every (lskip + 1)-th beam in the matcher (gmapping: 0)
 minimumScore: 0.3    # [0..1] mean per-beam score below which the match is refused and the
                      #   odometry pose used (gmapping's minimumScore is a sum, default 0)
 max_correction_linear: 0.5   # [m] a match this far from the odometry prediction is refused
-max_correction_angular: 0.35 # [rad] (about 20 deg) same for the heading
+max_correction_angular: 0.6 # [rad] (about 35 deg) same for the heading: passive odometry's
+                             #   yaw ran 0.39 rad ahead within one 0.15 rad update on the
+                             #   first turn of a benchmark run (wheel slip and a lagging stamp)

@@ -28,6 +28,10 @@ The second half of the module compares a map with the true geometry of a world
 (``apf_explorer.sim.sdf.footprints_2d``): :func:`rasterize_footprints` and
 :func:`compare_with_truth`, used by ``bench/map_accuracy`` and the tests.
 
+Per cell the grid also sums the hit points and the directions of the beams that ended
+there (gmapping keeps the former, ``PointAccumulator::acc``): the scan matcher measures
+to each cell's mean hit point and only matches a beam with cells seen from its side.
+
 Coordinates: metres in the map frame; cell (row i, column j) spans
 ``[ox + j*res, ox + (j+1)*res) x [oy + i*res, oy + (i+1)*res)``; row 0 is the bottom
 (lowest y) row, as in nav_msgs/OccupancyGrid.
@@ -89,6 +93,10 @@ class OccupancyGrid:
         # the scan matcher measures distances to each occupied cell's mean hit point
         self.sum_x = np.zeros((height, width), np.float64)
         self.sum_y = np.zeros((height, width), np.float64)
+        # sums of the unit directions of the beams that ended in each cell: which side
+        # of a surface the robot saw (both faces of a thin wall are told apart by it)
+        self.sum_ux = np.zeros((height, width), np.float64)
+        self.sum_uy = np.zeros((height, width), np.float64)
         self.version = 0     # incremented by every change (integrate, reset, growth)
 
     # -- geometry --------------------------------------------------------------------
@@ -121,8 +129,8 @@ class OccupancyGrid:
         """Forget everything (keeps the current extent)."""
         self.hits[:] = 0
         self.visits[:] = 0
-        self.sum_x[:] = 0.0
-        self.sum_y[:] = 0.0
+        for a in (self.sum_x, self.sum_y, self.sum_ux, self.sum_uy):
+            a[:] = 0.0
         self.version += 1
 
     def ensure_contains(self, jmin, imin, jmax, imax):
@@ -152,6 +160,8 @@ class OccupancyGrid:
         self.visits = np.pad(self.visits, pad)
         self.sum_x = np.pad(self.sum_x, pad)
         self.sum_y = np.pad(self.sum_y, pad)
+        self.sum_ux = np.pad(self.sum_ux, pad)
+        self.sum_uy = np.pad(self.sum_uy, pad)
         self.origin_x -= add_left * self.resolution
         self.origin_y -= add_bottom * self.resolution
         self.version += 1
@@ -186,8 +196,9 @@ class OccupancyGrid:
             # nearest cell to the exact line, in integers: floor(k*d/n + 1/2)
             cj = j0 + (2 * k * dj[beam] + nb) // (2 * nb)
             ci = i0 + (2 * k * di[beam] + nb) // (2 * nb)
-            if (sj or si or int(j1.min()) < 0 or int(i1.min()) < 0 or int(j1.max()) >= w
-                    or int(i1.max()) >= h):
+            # every cell of a line lies between its two ends: clip only if an end is off
+            if (min(int(j0), int(j1.min())) < 0 or min(int(i0), int(i1.min())) < 0
+                    or max(int(j0), int(j1.max())) >= w or max(int(i0), int(i1.max())) >= h):
                 inside = (cj >= 0) & (cj < w) & (ci >= 0) & (ci < h)
                 cj, ci = cj[inside], ci[inside]
             flat = ci * w + cj
@@ -203,6 +214,10 @@ class OccupancyGrid:
             np.add.at(self.visits.reshape(-1), flat, 1)
             np.add.at(self.sum_x.reshape(-1), flat, pts[:, 0])
             np.add.at(self.sum_y.reshape(-1), flat, pts[:, 1])
+            ux, uy = pts[:, 0] - origin[0], pts[:, 1] - origin[1]
+            norm = np.maximum(np.hypot(ux, uy), 1e-12)
+            np.add.at(self.sum_ux.reshape(-1), flat, ux / norm)
+            np.add.at(self.sum_uy.reshape(-1), flat, uy / norm)
             updated += len(flat)
         self.version += 1
         return updated
@@ -246,6 +261,14 @@ class OccupancyGrid:
             mx = np.where(self.hits > 0, self.sum_x / self.hits, xs[None, :])
             my = np.where(self.hits > 0, self.sum_y / self.hits, ys[:, None])
         return mx, my
+
+    def mean_directions(self):
+        """(ux, uy): mean unit direction of the beams that ended in each cell (0 if none);
+        its length is 1 when all came from one side, about 0 when from opposite sides."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ux = np.where(self.hits > 0, self.sum_ux / self.hits, 0.0)
+            uy = np.where(self.hits > 0, self.sum_uy / self.hits, 0.0)
+        return ux, uy
 
     def probability(self):
         """float array: hits / visits, -1 where never visited."""

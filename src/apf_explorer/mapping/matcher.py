@@ -13,19 +13,30 @@ module does the same for a single hypothesis:
       s(x) = 1/N sum_i exp(-d(R(theta) q_i + t)^2 / (2 sigma^2))      in [0, 1]
 
   (gmapping sums exp(-d^2 / sigma) over a 3x3-cell kernel; a Gaussian in the distance
-  field keeps ``sigma`` a length in metres and needs no kernel);
-- :meth:`ScanMatcher.match`: gmapping's ``optimize`` - from the odometry prediction
-  try +-lstep in x and y and +-astep in theta, take the best improving move, halve the
-  steps when none improves, stop after ``iterations`` halvings - run first on
-  ``coarse_levels`` coarser copies of the score (sigma and steps doubled per level)
-  so that an offset of a few decimetres and degrees is still captured;
+  field keeps ``sigma`` a length in metres and needs no kernel). As gmapping accepts a
+  cell only if the cell before it along the beam is free, a beam only matches cells
+  the map saw from the same side (mean incoming beam direction): the two faces of a
+  0.2 m wall, both mapped, are not confused;
+- :meth:`ScanMatcher.match`: a small correlative search around the odometry
+  prediction (``search_linear``, ``search_angular``) picks the start, then gmapping's
+  ``optimize`` - try +-lstep in x and y and +-astep in theta, take the best improving
+  move, halve the steps when none improves, stop after ``iterations`` halvings - runs
+  first on ``coarse_levels`` coarser copies of the score (sigma and steps doubled per
+  level), so that an offset of a few decimetres and degrees is still captured;
 - :meth:`ScanMatcher.covariance`: the Gauss-Newton (Laplace) covariance of the matched
   pose, sigma^2 (sum_i J_i^T J_i)^-1 over the end points within 3 sigma of the map,
-  J_i = d d_i / d x; its Gaussian entropy is what the node publishes on ``~entropy``.
+  J_i the point-to-line derivative along the local surface normal (fitted to the mean
+  hit points around the matched cell); its Gaussian entropy is what the node publishes
+  on ``~entropy`` (gmapping publishes the entropy of its particles' pose spread).
 
 A match is accepted when its score reaches ``minimum_score`` and it stays within
 ``max_correction`` of the prediction; otherwise the caller keeps the odometry pose
 (gmapping's "Scan Matching Failed, using odometry").
+
+:class:`Mapper` is the node's whole mapping step (when to process a scan, prediction,
+matching, the map -> odom correction, the map update), rospy-free so that the
+benchmark can replay recorded runs through it. The report's chapter 7 describes gmapping
+in words; it has no numbered equations.
 
 Poses are (x [m], y [m], theta [rad]) in the map frame; :func:`compose`,
 :func:`inverse` are SE(2) helpers.
@@ -60,12 +71,16 @@ def inverse(a):
     return (-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap(-a[2]))
 
 
+NORMAL_REACH = 2   # [cells] neighbourhood radius for the surface normals
+
+
 def _nearest_labels(occupied):
     """Index (into np.flatnonzero(occupied)) of the occupied cell nearest to every cell."""
     if cv2 is not None:
         _, labels = cv2.distanceTransformWithLabels(
             (~occupied).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
-        return labels.astype(np.intp) - 1     # cv2 numbers the zero pixels 1.. row-major
+        labels -= 1                           # cv2 numbers the zero pixels 1.. row-major
+        return labels
     # fallback without OpenCV: brute force (small maps only)
     cells = np.argwhere(occupied)
     ii, jj = np.indices(occupied.shape)
@@ -94,61 +109,113 @@ class LikelihoodField:
     """
 
     def __init__(self, occupied, origin_x, origin_y, resolution, mean_x=None, mean_y=None,
-                 max_dist=1.0):
+                 max_dist=1.0, dir_x=None, dir_y=None):
         occupied = np.asarray(occupied, bool)
         self.resolution = float(resolution)
         self.origin_x, self.origin_y = float(origin_x), float(origin_y)
         self.max_dist = float(max_dist)
         self.height, self.width = occupied.shape
+        self.occupied = occupied
         flat = np.flatnonzero(occupied)
         self.occupied_cells = len(flat)
         if not len(flat):
             return
+        self.cell_i, self.cell_j = np.divmod(flat, self.width)
         if mean_x is None or mean_y is None:
-            i, j = np.divmod(flat, self.width)
-            px = self.origin_x + (j + 0.5) * self.resolution
-            py = self.origin_y + (i + 0.5) * self.resolution
+            self.mean_x = self.origin_x + (np.arange(self.width) + 0.5)[None, :] \
+                * self.resolution + np.zeros(occupied.shape)
+            self.mean_y = self.origin_y + (np.arange(self.height) + 0.5)[:, None] \
+                * self.resolution + np.zeros(occupied.shape)
         else:
-            px, py = np.asarray(mean_x).ravel()[flat], np.asarray(mean_y).ravel()[flat]
-        labels = _nearest_labels(occupied)
-        # the nearest point's coordinates for every cell; a border of "far" cells around
-        self.near_x = np.pad(px[labels], 1, constant_values=np.inf)
-        self.near_y = np.pad(py[labels], 1, constant_values=np.inf)
+            self.mean_x, self.mean_y = np.asarray(mean_x), np.asarray(mean_y)
+        self.point_x = self.mean_x.ravel()[flat]      # mean hit point of each occupied cell
+        self.point_y = self.mean_y.ravel()[flat]
+        self.has_directions = dir_x is not None and dir_y is not None
+        if self.has_directions:                       # mean incoming beam direction
+            self.point_ux = np.asarray(dir_x).ravel()[flat]
+            self.point_uy = np.asarray(dir_y).ravel()[flat]
+        self.labels = _nearest_labels(occupied).ravel()
 
     @property
     def empty(self):
         return self.occupied_cells == 0
 
-    def nearest(self, x, y):
-        """(nx, ny): the mean point of the occupied cell nearest to each point (inf off map)."""
-        j = np.floor((np.asarray(x, dtype=np.float64) - self.origin_x) / self.resolution) + 1
-        i = np.floor((np.asarray(y, dtype=np.float64) - self.origin_y) / self.resolution) + 1
-        j = np.clip(j, 0, self.width + 1).astype(np.intp)
-        i = np.clip(i, 0, self.height + 1).astype(np.intp)
-        return self.near_x[i, j], self.near_y[i, j]
+    def _label(self, x, y):
+        """(index of the nearest occupied cell, inside-the-map mask) for points (x, y)."""
+        j = np.floor((np.asarray(x, dtype=np.float64) - self.origin_x) / self.resolution)
+        i = np.floor((np.asarray(y, dtype=np.float64) - self.origin_y) / self.resolution)
+        inside = (j >= 0) & (j < self.width) & (i >= 0) & (i < self.height)
+        flat = (np.clip(i, 0, self.height - 1).astype(np.intp) * self.width
+                + np.clip(j, 0, self.width - 1).astype(np.intp))
+        return self.labels[flat], inside
 
-    def distance(self, x, y):
-        """Distance [m] (capped at max_dist) to the nearest occupied cell's mean point."""
+    def nearest(self, x, y):
+        """(nx, ny, inside): the mean point of the occupied cell nearest to each point."""
+        lab, inside = self._label(x, y)
+        return self.point_x[lab], self.point_y[lab], inside
+
+    def distance(self, x, y, ux=None, uy=None):
+        """Distance [m] (capped at max_dist) to the nearest occupied cell's mean point.
+
+        With the beam directions (ux, uy) of the points, a cell that the map saw only
+        from the other side (mean incoming direction against the beam: dot < -0.3,
+        gmapping's "the cell before the hit must be free" rule in another form) does not
+        count: the point reads max_dist.
+        """
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         if self.empty:
             return np.full(np.broadcast(x, y).shape, self.max_dist)
-        nx, ny = self.nearest(x, y)
-        with np.errstate(invalid="ignore"):
-            d = np.hypot(x - nx, y - ny)
-        return np.where(np.isfinite(d), np.minimum(d, self.max_dist), self.max_dist)
+        lab, inside = self._label(x, y)
+        d = np.hypot(x - self.point_x[lab], y - self.point_y[lab])
+        if ux is not None and self.has_directions:
+            inside = inside & (ux * self.point_ux[lab] + uy * self.point_uy[lab] >= -0.3)
+        return np.where(inside, np.minimum(d, self.max_dist), self.max_dist)
 
     def gradient(self, x, y):
         """Gradient (dd/dx, dd/dy) of :meth:`distance`: unit vectors away from the
         nearest point (0 where the distance is capped or zero)."""
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
-        nx, ny = self.nearest(x, y)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            dx, dy = x - nx, y - ny
-            d = np.hypot(dx, dy)
-            ok = np.isfinite(d) & (d > 1e-9) & (d < self.max_dist)
-            return np.where(ok, dx / d, 0.0), np.where(ok, dy / d, 0.0)
+        if self.empty:
+            return np.zeros(x.shape), np.zeros(x.shape)
+        nx, ny, inside = self.nearest(x, y)
+        dx, dy = x - nx, y - ny
+        d = np.hypot(dx, dy)
+        ok = inside & (d > 1e-9) & (d < self.max_dist)
+        safe = np.where(ok, d, 1.0)
+        return np.where(ok, dx / safe, 0.0), np.where(ok, dy / safe, 0.0)
+
+    def normals(self, x, y):
+        """Surface normals (nx, ny, ok) at the nearest occupied cell of each point.
+
+        The normal is the minor axis of the mean hit points of the occupied cells within
+        NORMAL_REACH cells of it (ok False where fewer than 3 such cells: no line to fit).
+        The sign is arbitrary. Used for the point-to-line covariance.
+        """
+        x = np.asarray(x, dtype=np.float64).ravel()
+        y = np.asarray(y, dtype=np.float64).ravel()
+        if self.empty:
+            return np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x), bool)
+        lab, inside = self._label(x, y)
+        off = np.arange(-NORMAL_REACH, NORMAL_REACH + 1)
+        ci = self.cell_i[lab][:, None, None] + off[None, :, None]
+        cj = self.cell_j[lab][:, None, None] + off[None, None, :]
+        valid = (ci >= 0) & (ci < self.height) & (cj >= 0) & (cj < self.width)
+        ci, cj = np.clip(ci, 0, self.height - 1), np.clip(cj, 0, self.width - 1)
+        w = (self.occupied[ci, cj] & valid).reshape(len(x), -1).astype(np.float64)
+        px = np.where(w > 0, self.mean_x[ci, cj].reshape(len(x), -1), 0.0)
+        py = np.where(w > 0, self.mean_y[ci, cj].reshape(len(x), -1), 0.0)
+        n = w.sum(axis=1)
+        safe = np.maximum(n, 1.0)
+        mx, my = (w * px).sum(axis=1) / safe, (w * py).sum(axis=1) / safe
+        ex, ey = px - mx[:, None], py - my[:, None]
+        a = (w * ex * ex).sum(axis=1)
+        b = (w * ex * ey).sum(axis=1)
+        c = (w * ey * ey).sum(axis=1)
+        phi = 0.5 * np.arctan2(2.0 * b, a - c)           # direction of the major axis
+        ok = inside & (n >= 3)
+        return -np.sin(phi), np.cos(phi), ok
 
 
 class MatchResult:
@@ -181,12 +248,16 @@ class ScanMatcher:
     refused; max_correction_linear [m], max_correction_angular [rad]: a matched pose
     farther than this from the prediction is refused; min_points: fewer usable end
     points than this and no match is tried; max_iterations: moves per level at most;
-    lskip: use every (lskip + 1)-th beam only (gmapping's ``lskip``).
+    lskip: use every (lskip + 1)-th beam only (gmapping's ``lskip``);
+    search_linear [m], search_angular [rad]: half-widths of the correlative search
+    around the prediction that picks the climb's start (0 and 0: climb from the
+    prediction, as gmapping does).
     """
 
-    def __init__(self, sigma=0.05, lstep=0.05, astep=0.05, iterations=5, coarse_levels=2,
-                 minimum_score=0.3, max_correction_linear=0.5, max_correction_angular=0.35,
-                 min_points=20, max_iterations=200, lskip=0):
+    def __init__(self, sigma=0.05, lstep=0.05, astep=0.05, iterations=5, coarse_levels=1,
+                 minimum_score=0.3, max_correction_linear=0.5, max_correction_angular=0.6,
+                 min_points=20, max_iterations=200, lskip=0, search_linear=0.2,
+                 search_angular=0.1):
         if not (sigma > 0 and lstep > 0 and astep > 0):
             raise ValueError("sigma, lstep and astep must be > 0")
         if iterations < 0 or coarse_levels < 0:
@@ -199,6 +270,8 @@ class ScanMatcher:
         self.min_points = int(min_points)
         self.max_iterations = int(max_iterations)
         self.lskip = int(lskip)
+        self.search_linear = float(search_linear)
+        self.search_angular = float(search_angular)
 
     # -- scoring -----------------------------------------------------------------------
     @staticmethod
@@ -209,17 +282,32 @@ class ScanMatcher:
         px, py = points[:, 0][None, :], points[:, 1][None, :]
         return poses[:, 0:1] + c * px - s * py, poses[:, 1:2] + s * px + c * py
 
-    def scores(self, field, poses, points, sigma=None):
-        """s(x) for each pose (P x 3) -> (P,) array, see the module docstring."""
+    @staticmethod
+    def rotate(poses, dirs):
+        """Beam directions (N x 2, base frame) seen from each pose -> (P x N) ux, uy."""
+        if dirs is None:
+            return None, None
+        poses = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        return c * dirs[:, 0][None, :] - s * dirs[:, 1][None, :], \
+            s * dirs[:, 0][None, :] + c * dirs[:, 1][None, :]
+
+    def scores(self, field, poses, points, sigma=None, dirs=None):
+        """s(x) for each pose (P x 3) -> (P,) array, see the module docstring.
+
+        dirs (N x 2, base frame): the beams' directions; with them, end points are only
+        matched with cells seen from their side (LikelihoodField.distance).
+        """
         sigma = sigma or self.sigma
         wx, wy = self.transform(poses, points)
-        d = field.distance(wx, wy)
+        ux, uy = self.rotate(poses, dirs)
+        d = field.distance(wx, wy, ux, uy)
         return np.exp(-(d * d) / (2.0 * sigma * sigma)).mean(axis=1)
 
-    def _climb(self, field, pose, points, sigma, lstep, astep, budget):
+    def _climb(self, field, pose, points, dirs, sigma, lstep, astep, budget):
         """gmapping's optimize at one sigma: returns (pose, score, evaluations)."""
         pose = np.asarray(pose, dtype=np.float64)
-        best = float(self.scores(field, pose, points, sigma)[0])
+        best = float(self.scores(field, pose, points, sigma, dirs)[0])
         evaluations = 1
         halvings = 0
         moves = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
@@ -227,7 +315,7 @@ class ScanMatcher:
         while halvings <= self.iterations and evaluations < budget:
             steps = np.array([lstep, lstep, astep])
             candidates = pose + moves * steps
-            s = self.scores(field, candidates, points, sigma)
+            s = self.scores(field, candidates, points, sigma, dirs)
             evaluations += len(candidates)
             k = int(np.argmax(s))
             if s[k] > best:
@@ -238,24 +326,68 @@ class ScanMatcher:
                 astep *= 0.5
         return pose, best, evaluations
 
-    def match(self, field, predicted, points):
+    def _search(self, field, pose, points, dirs):
+        """Correlative search: the best pose of a grid around ``pose`` at the coarsest
+        sigma (spacing lstep * 2^coarse_levels and astep / 2, every 2nd end point).
+
+        It catches the prediction errors a greedy climb misses (a few degrees of yaw
+        with a decimetre of offset: the climb's first axis move can lead it astray).
+        """
+        level = 2.0 ** self.coarse_levels
+        sigma = self.sigma * level
+        lin = self.lstep * level
+        ang = 0.5 * self.astep
+        nl = int(math.floor(self.search_linear / lin + 1e-9))
+        na = int(math.floor(self.search_angular / ang + 1e-9))
+        offsets = np.arange(-nl, nl + 1) * lin
+        dx, dy = [g.ravel() for g in np.meshgrid(offsets, offsets)]
+        pts = points[::2]
+        uv = None if dirs is None else dirs[::2]
+        best, best_pose = -1.0, pose
+        for k in range(-na, na + 1):
+            th = pose[2] + k * ang
+            c, s = math.cos(th), math.sin(th)
+            rx = c * pts[:, 0] - s * pts[:, 1] + pose[0]
+            ry = s * pts[:, 0] + c * pts[:, 1] + pose[1]
+            ux = uy = None
+            if uv is not None:
+                ux = np.broadcast_to(c * uv[:, 0] - s * uv[:, 1], (len(dx), len(pts)))
+                uy = np.broadcast_to(s * uv[:, 0] + c * uv[:, 1], (len(dx), len(pts)))
+            d = field.distance(rx[None, :] + dx[:, None], ry[None, :] + dy[:, None], ux, uy)
+            sc = np.exp(-(d * d) / (2.0 * sigma * sigma)).mean(axis=1)
+            # prefer the smallest change among equal scores: the prediction is not worthless
+            sc -= 1e-6 * (np.hypot(dx, dy) / lin + abs(k))
+            i = int(np.argmax(sc))
+            if sc[i] > best:
+                best = float(sc[i])
+                best_pose = np.array([pose[0] + dx[i], pose[1] + dy[i], th])
+        return best_pose, (2 * na + 1) * len(dx)
+
+    def match(self, field, predicted, points, dirs=None):
         """Refine the ``predicted`` base pose so that ``points`` (N x 2, base frame end
-        points of the scan's marked beams) fit ``field``. Returns a :class:`MatchResult`.
+        points of the scan's marked beams, with their beam directions ``dirs`` N x 2 if
+        known) fit ``field``. Returns a :class:`MatchResult`.
         """
         predicted = tuple(float(v) for v in predicted)
         points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if dirs is not None:
+            dirs = np.asarray(dirs, dtype=np.float64).reshape(-1, 2)
         if field.empty:
             return MatchResult(predicted, 0.0, 0.0, False, "the map has no occupied cell", 0)
         if len(points) < self.min_points:
             return MatchResult(predicted, 0.0, 0.0, False,
                                "only %d end points (need %d)" % (len(points), self.min_points), 0)
-        initial = float(self.scores(field, predicted, points)[0])
+        initial = float(self.scores(field, predicted, points, None, dirs)[0])
         pose = np.array(predicted)
         evaluations = 1
+        if self.search_linear > 0 or self.search_angular > 0:
+            pose, n = self._search(field, pose, points, dirs)
+            evaluations += n
         for level in range(self.coarse_levels, -1, -1):
             f = 2.0 ** level
-            pose, score, n = self._climb(field, pose, points, self.sigma * f, self.lstep * f,
-                                         self.astep * f, self.max_iterations * 6)
+            pose, score, n = self._climb(field, pose, points, dirs, self.sigma * f,
+                                         self.lstep * f, self.astep * f,
+                                         self.max_iterations * 6)
             evaluations += n
         pose = (float(pose[0]), float(pose[1]), wrap(float(pose[2])))
         dx, dy = pose[0] - predicted[0], pose[1] - predicted[1]
@@ -272,34 +404,62 @@ class ScanMatcher:
         return MatchResult(pose, score, initial, True, "", evaluations)
 
     # -- uncertainty -------------------------------------------------------------------
-    def covariance(self, field, pose, points, prior_var=(1.0, 1.0, 1.0)):
+    def covariance(self, field, pose, points, prior_var=(1.0, 1.0, 1.0), dirs=None):
         """Gauss-Newton covariance (3 x 3) of ``pose`` from the end points near the map.
 
-        Directions the scan does not constrain (a corridor's length) keep the variance
-        of the weak prior ``prior_var`` ([m^2, m^2, rad^2]).
+        Point-to-line: each end point within 3 sigma of the map constrains the pose
+        along the surface normal there, J_i = n_i^T d p_i / d x, and
+        cov = (sum_i J_i^T J_i / sigma^2 + diag(1 / prior_var))^-1. Directions the scan
+        does not constrain (a corridor's length) keep the weak prior ``prior_var``
+        ([m^2, m^2, rad^2]).
         """
         points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         wx, wy = self.transform(pose, points)
         wx, wy = wx[0], wy[0]
-        d = field.distance(wx, wy)
+        ux, uy = self.rotate(pose, None if dirs is None else np.asarray(dirs).reshape(-1, 2))
+        d = field.distance(wx, wy, None if ux is None else ux[0], None if uy is None else uy[0])
         near = d < 3.0 * self.sigma
         info = np.diag(1.0 / np.asarray(prior_var, dtype=np.float64))
         if near.any():
-            gx, gy = field.gradient(wx[near], wy[near])
-            rx, ry = wx[near] - pose[0], wy[near] - pose[1]
-            jac = np.column_stack((gx, gy, -gx * ry + gy * rx))
-            info = info + jac.T @ jac / (self.sigma * self.sigma)
-        return np.linalg.inv(info)
+            nx, ny, ok = field.normals(wx[near], wy[near])
+            rx, ry = wx[near][ok] - pose[0], wy[near][ok] - pose[1]
+            nx, ny = nx[ok], ny[ok]
+            jac = (nx, ny, -nx * ry + ny * rx)
+            for a in range(3):                     # J^T J without BLAS (3 x 3)
+                for b in range(a, 3):
+                    v = float(np.dot(jac[a], jac[b])) / (self.sigma * self.sigma)
+                    info[a, b] += v
+                    if a != b:
+                        info[b, a] += v
+        return _inverse3(info)
+
+
+def _inverse3(m):
+    """Inverse of a symmetric positive definite 3 x 3 matrix (adjugate; no LAPACK call,
+    whose thread pool is slow on a busy machine)."""
+    a, b, c = m[0]
+    _, d, e = m[1]
+    f = m[2, 2]
+    adj = np.array([[d * f - e * e, c * e - b * f, b * e - c * d],
+                    [c * e - b * f, a * f - c * c, b * c - a * e],
+                    [b * e - c * d, b * c - a * e, a * d - b * b]])
+    det = a * adj[0, 0] + b * adj[0, 1] + c * adj[0, 2]
+    return adj / det
 
 
 def gaussian_entropy(cov):
     """Differential entropy [nats] of a Gaussian with covariance ``cov`` (k x k)."""
     cov = np.asarray(cov, dtype=np.float64)
     k = cov.shape[0]
-    sign, logdet = np.linalg.slogdet(cov)
-    if sign <= 0:
+    if k == 3:
+        det = (cov[0, 0] * (cov[1, 1] * cov[2, 2] - cov[1, 2] * cov[2, 1])
+               - cov[0, 1] * (cov[1, 0] * cov[2, 2] - cov[1, 2] * cov[2, 0])
+               + cov[0, 2] * (cov[1, 0] * cov[2, 1] - cov[1, 1] * cov[2, 0]))
+    else:
+        det = float(np.linalg.det(cov))
+    if not det > 0:
         return float("nan")
-    return 0.5 * (k * math.log(2.0 * math.pi * math.e) + logdet)
+    return 0.5 * (k * math.log(2.0 * math.pi * math.e) + math.log(det))
 
 
 # ------------------------------------------------------------------ the mapping step
@@ -342,7 +502,7 @@ class Mapper:
     """
 
     def __init__(self, grid, matcher=None, linear_update=0.2, angular_update=0.1,
-                 temporal_update=-1.0, max_range=29.99, max_urange=10.0, field_margin=1.0):
+                 temporal_update=-1.0, max_range=29.99, max_urange=10.0):
         self.grid = grid
         self.matcher = matcher
         self.linear_update = float(linear_update)
@@ -350,11 +510,12 @@ class Mapper:
         self.temporal_update = float(temporal_update)
         self.max_range = float(max_range)
         self.max_urange = float(max_urange)
-        self.field_margin = float(field_margin)
         if matcher is not None:
+            # beyond 4 sigma of the coarsest level a point scores exp(-8): nothing
             self.field_max_dist = 4.0 * matcher.sigma * 2.0 ** matcher.coarse_levels
+            self.field_margin = matcher.max_correction_linear
         else:
-            self.field_max_dist = 1.0
+            self.field_max_dist, self.field_margin = 1.0, 0.0
         self.reset()
 
     def reset(self):
@@ -388,11 +549,11 @@ class Mapper:
         hits, visits = g.hits[sl], g.visits[sl]
         occupied = (visits > 0) & (hits > g.occ_thresh * visits)
         with np.errstate(invalid="ignore", divide="ignore"):
-            mx = g.sum_x[sl] / hits
-            my = g.sum_y[sl] / hits
+            mx, my = g.sum_x[sl] / hits, g.sum_y[sl] / hits
+            ux, uy = g.sum_ux[sl] / hits, g.sum_uy[sl] / hits
         return LikelihoodField(occupied, g.origin_x + j0 * g.resolution,
                                g.origin_y + i0 * g.resolution, g.resolution, mx, my,
-                               max_dist=self.field_max_dist)
+                               max_dist=self.field_max_dist, dir_x=ux, dir_y=uy)
 
     def add_scan(self, stamp, odom_pose, ranges, range_min, range_max, beam_origin, beam_dirs):
         """Feed one scan. stamp [s]; odom_pose (x, y, theta) of the base in the odom frame;
@@ -428,12 +589,13 @@ class Mapper:
             points = np.asarray(beam_origin, dtype=np.float64)[None, :] \
                 + dirs[sel] * length[sel][:, None]
             field = self.field_around(pose)
-            result = self.matcher.match(field, pose, points)
+            result = self.matcher.match(field, pose, points, dirs[sel])
             if result.accepted:
                 pose = result.pose
                 self.correction = compose(pose, inverse(odom_pose))
                 self.matched += 1
-                entropy = gaussian_entropy(self.matcher.covariance(field, pose, points))
+                entropy = gaussian_entropy(self.matcher.covariance(field, pose, points,
+                                                                   dirs=dirs[sel]))
         self.grid.integrate_scan(pose, beam_origin, beam_dirs, length, valid, mark)
         self.last_processed_time = stamp
         self.linear_distance = self.angular_distance = 0.0

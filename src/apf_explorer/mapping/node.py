@@ -15,8 +15,9 @@ Interface (relative names; launch/mapping.launch runs it in the root namespace):
   each scan's stamp and ``~base_frame -> <scan frame>`` (looked up once; the laser must
   be mounted planar, upside down is fine);
 - publishes ``map`` (nav_msgs/OccupancyGrid, latched) and ``map_metadata``
-  (nav_msgs/MapMetaData, latched) after the first processed scan and then every
-  ``~map_update_interval``; ``~entropy`` (std_msgs/Float64, the Gaussian entropy of the
+  (nav_msgs/MapMetaData, latched) after the first processed scan and then, while the
+  map changes, every ``~map_update_interval`` (checked on every scan, so the last
+  changes are published also after the robot stopped); ``~entropy`` (std_msgs/Float64, the Gaussian entropy of the
   matched pose, see matcher.py) after every matched scan;
 - serves ``dynamic_map`` (nav_msgs/GetMap): the last published map;
 - broadcasts tf ``~map_frame -> ~odom_frame`` every ``~transform_publish_period``,
@@ -112,14 +113,38 @@ def read_params(get_param):
     p['lstep'] = params.positive(get_param, '~lstep', 0.05)
     p['astep'] = params.positive(get_param, '~astep', 0.05)
     p['iterations'] = params.checked(get_param, '~iterations', 5, int, minimum=0, maximum=20)
-    p['coarse_levels'] = params.checked(get_param, '~coarse_levels', 2, int, minimum=0,
+    p['coarse_levels'] = params.checked(get_param, '~coarse_levels', 1, int, minimum=0,
                                         maximum=5)
+    p['search_linear'] = params.checked(get_param, '~search_linear', 0.2, minimum=0.0,
+                                        maximum=2.0)
+    p['search_angular'] = params.checked(get_param, '~search_angular', 0.1, minimum=0.0,
+                                         maximum=1.0)
     p['lskip'] = params.checked(get_param, '~lskip', 0, int, minimum=0)
     p['minimumScore'] = params.checked(get_param, '~minimumScore', 0.3, minimum=0.0,
                                        maximum=1.0)
     p['max_correction_linear'] = params.positive(get_param, '~max_correction_linear', 0.5)
-    p['max_correction_angular'] = params.positive(get_param, '~max_correction_angular', 0.35)
+    p['max_correction_angular'] = params.positive(get_param, '~max_correction_angular', 0.6)
     return p
+
+
+def build_mapper(cfg, range_max):
+    """The rospy-free core for the checked parameters ``cfg`` (see read_params) and the
+    laser's range_max [m] (for the maxRange / maxUrange defaults): a Mapper with its
+    OccupancyGrid and, if ``scan_matching``, its ScanMatcher."""
+    grid = Grid(cfg['delta'], cfg['xmin'], cfg['ymin'], cfg['xmax'], cfg['ymax'],
+                cfg['occ_thresh'], max_size=cfg['max_map_size'])
+    matcher = None
+    if cfg['scan_matching']:
+        matcher = ScanMatcher(
+            sigma=cfg['sigma'], lstep=cfg['lstep'], astep=cfg['astep'],
+            iterations=cfg['iterations'], coarse_levels=cfg['coarse_levels'],
+            minimum_score=cfg['minimumScore'], max_correction_linear=cfg['max_correction_linear'],
+            max_correction_angular=cfg['max_correction_angular'], lskip=cfg['lskip'],
+            search_linear=cfg['search_linear'], search_angular=cfg['search_angular'])
+    max_range = cfg['maxRange'] or max(range_max - 0.01, 0.01)
+    max_urange = cfg['maxUrange'] or max_range
+    return Mapper(grid, matcher, cfg['linearUpdate'], cfg['angularUpdate'],
+                  cfg['temporalUpdate'], max_range, max_urange)
 
 
 def yaw_of(q):
@@ -169,31 +194,24 @@ class SlamGmapping(object):
     - updates: ``~linearUpdate`` [m] 0.2, ``~angularUpdate`` [rad] 0.1,
       ``~temporalUpdate`` [s] -1 (off); ``~particles`` 1 (only 1 is accepted);
     - matcher: ``~scan_matching`` true, ``~sigma`` [m] 0.05, ``~lstep`` [m] 0.05,
-      ``~astep`` [rad] 0.05, ``~iterations`` 5, ``~coarse_levels`` 2, ``~lskip`` 0,
+      ``~astep`` [rad] 0.05, ``~iterations`` 5, ``~coarse_levels`` 1, ``~lskip`` 0,
+      ``~search_linear`` [m] 0.2, ``~search_angular`` [rad] 0.1,
       ``~minimumScore`` 0.3, ``~max_correction_linear`` [m] 0.5,
-      ``~max_correction_angular`` [rad] 0.35.
+      ``~max_correction_angular`` [rad] 0.6.
     """
 
     def __init__(self, get_param=None):
         cfg = read_params(get_param or rospy.get_param)
         self.cfg = cfg
-        self.grid = Grid(cfg['delta'], cfg['xmin'], cfg['ymin'], cfg['xmax'], cfg['ymax'],
-                         cfg['occ_thresh'], max_size=cfg['max_map_size'])
-        self.matcher = None
-        if cfg['scan_matching']:
-            self.matcher = ScanMatcher(
-                sigma=cfg['sigma'], lstep=cfg['lstep'], astep=cfg['astep'],
-                iterations=cfg['iterations'], coarse_levels=cfg['coarse_levels'],
-                minimum_score=cfg['minimumScore'],
-                max_correction_linear=cfg['max_correction_linear'],
-                max_correction_angular=cfg['max_correction_angular'], lskip=cfg['lskip'])
         self.mapper = None            # made on the first scan (ranges come from it)
+        self.grid = None
         self.warn_period = cfg['warn_period']
         self._lock = threading.Lock()  # correction, map message, reset
         self._correction = (0.0, 0.0, 0.0)
         self._map_msg = None
         self._last_map_stamp = None
         self._last_scan_stamp = None
+        self._published_version = None
         self._laser = {}               # (frame, n, angle_min, increment) -> (origin, dirs)
         self._laser_tf = {}            # laser frame -> geometry_msgs/Transform (base -> laser)
         self._tf_timeout = rospy.Duration.from_sec(cfg['tf_timeout'])
@@ -214,7 +232,7 @@ class SlamGmapping(object):
             self._tf_thread.start()
         rospy.loginfo("slam_gmapping: %s -> %s -> laser, map frame %s; %.3f m cells, scan "
                       "matching %s", cfg['odom_frame'], cfg['base_frame'], cfg['map_frame'],
-                      cfg['delta'], "on" if self.matcher else "off")
+                      cfg['delta'], "on" if cfg['scan_matching'] else "off")
 
     # -- tf map -> odom ----------------------------------------------------------------
     def correction(self):
@@ -277,7 +295,9 @@ class SlamGmapping(object):
         return msg
 
     def publish_map(self, stamp):
+        version = self.grid.version
         msg = self.build_map_msg(stamp)
+        self._published_version = version
         with self._lock:
             self._map_msg = msg
             self._last_map_stamp = stamp
@@ -292,6 +312,7 @@ class SlamGmapping(object):
             self._map_msg = None
             self._last_map_stamp = None
             self._last_scan_stamp = None
+            self._published_version = None
             if self.mapper is not None:
                 self.mapper.reset()
         self.tf_buffer.clear()
@@ -316,12 +337,10 @@ class SlamGmapping(object):
         return geometry
 
     def _make_mapper(self, scan):
-        cfg = self.cfg
-        max_range = cfg['maxRange'] or max(scan.range_max - 0.01, 0.01)
-        max_urange = cfg['maxUrange'] or max_range
-        self.mapper = Mapper(self.grid, self.matcher, cfg['linearUpdate'], cfg['angularUpdate'],
-                             cfg['temporalUpdate'], max_range, max_urange)
-        rospy.loginfo("slam_gmapping: maxRange %.2f m, maxUrange %.2f m", max_range, max_urange)
+        self.mapper = build_mapper(self.cfg, scan.range_max)
+        self.grid = self.mapper.grid
+        rospy.loginfo("slam_gmapping: maxRange %.2f m, maxUrange %.2f m",
+                      self.mapper.max_range, self.mapper.max_urange)
 
     def _on_scan(self, scan):
         stamp = scan.header.stamp
@@ -335,6 +354,8 @@ class SlamGmapping(object):
             rospy.logerr_throttle(self.warn_period, "slam_gmapping: %s" % err)
             return
         except (tf2_ros.TransformException, rospy.ROSInterruptException) as err:
+            if rospy.is_shutdown():
+                return
             rospy.logwarn_throttle(self.warn_period, "slam_gmapping: no tf %s -> %s yet (%s)"
                                    % (self.cfg['base_frame'], scan.header.frame_id, err))
             return
@@ -342,6 +363,8 @@ class SlamGmapping(object):
             tf = self.tf_buffer.lookup_transform(self.cfg['odom_frame'], self.cfg['base_frame'],
                                                  stamp, self._tf_timeout)
         except (tf2_ros.TransformException, rospy.ROSInterruptException) as err:
+            if rospy.is_shutdown():
+                return
             rospy.logwarn_throttle(self.warn_period, "slam_gmapping: failed to compute the "
                                    "odometry pose at the scan's stamp %.3f (%s)"
                                    % (stamp.to_sec(), err))
@@ -353,18 +376,22 @@ class SlamGmapping(object):
         ranges = np.asarray(scan.ranges, dtype=np.float64)
         update = self.mapper.add_scan(stamp.to_sec(), odom_pose, ranges, scan.range_min,
                                       scan.range_max, origin, dirs)
-        if not update.processed:
-            return
+        if update.processed:
+            with self._lock:
+                self._correction = self.mapper.correction
+            match = update.match
+            if match is not None and not match.accepted:
+                rospy.logwarn_throttle(self.warn_period, "slam_gmapping: scan matching failed, "
+                                       "using odometry (%s)" % match.reason)
+            if match is not None and match.accepted and math.isfinite(update.entropy):
+                self.entropy_pub.publish(Float64(update.entropy))
+        # a new map every map_update_interval while it changes (also once the robot has
+        # stopped, so the last scans reach /map before a map_saver run)
         with self._lock:
-            self._correction = self.mapper.correction
             last_map = self._last_map_stamp
-        match = update.match
-        if match is not None and not match.accepted:
-            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: scan matching failed, "
-                                   "using odometry (%s)" % match.reason)
-        if match is not None and match.accepted and math.isfinite(update.entropy):
-            self.entropy_pub.publish(Float64(update.entropy))
-        if last_map is None or (stamp - last_map).to_sec() >= self.cfg['map_update_interval']:
+        if self.grid.version != self._published_version and (
+                last_map is None
+                or (stamp - last_map).to_sec() >= self.cfg['map_update_interval']):
             self.publish_map(stamp)
 
     def shutdown_summary(self):
