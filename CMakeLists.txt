@@ -15,6 +15,7 @@ catkin_install_python(PROGRAMS
   nodes/analyze_bag
   nodes/slam_gmapping
   nodes/map_saver
+  nodes/aruco_marker_publisher
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

@@ -37,9 +37,10 @@ CORNER_REFINEMENTS = {
 }
 
 # Detector parameters: name (the ROS ~param and the keyword of MarkerDetector), OpenCV
-# DetectorParameters attribute, kind, default, minimum, maximum. The defaults are the
-# values tuned with bench/aruco_range for the simulator's 640 x 480 camera (see
-# config/aruco.yaml for the reasons); those not listed in the yaml are OpenCV's.
+# DetectorParameters attribute, kind, default, minimum, maximum. The defaults are OpenCV
+# 4.10's except three tuned with bench/aruco_range on the simulator's 640 x 480 camera
+# (config/aruco.yaml gives the reasons): corner_refinement SUBPIX (OpenCV: NONE),
+# min_marker_perimeter_rate 0.08 (0.03), perspective_remove_pixel_per_cell 8 (4).
 DETECTOR_PARAMS = (
     ("corner_refinement", "cornerRefinementMethod", str, "SUBPIX", None, None),
     ("corner_refinement_win_size", "cornerRefinementWinSize", int, 5, 1, 50),
@@ -49,13 +50,13 @@ DETECTOR_PARAMS = (
     ("adaptive_thresh_win_size_max", "adaptiveThreshWinSizeMax", int, 23, 3, 255),
     ("adaptive_thresh_win_size_step", "adaptiveThreshWinSizeStep", int, 10, 1, 255),
     ("adaptive_thresh_constant", "adaptiveThreshConstant", float, 7.0, -255.0, 255.0),
-    ("min_marker_perimeter_rate", "minMarkerPerimeterRate", float, 0.03, 1e-3, 4.0),
+    ("min_marker_perimeter_rate", "minMarkerPerimeterRate", float, 0.08, 1e-3, 4.0),
     ("max_marker_perimeter_rate", "maxMarkerPerimeterRate", float, 4.0, 1e-3, 8.0),
     ("polygonal_approx_accuracy_rate", "polygonalApproxAccuracyRate", float, 0.03, 1e-3, 0.5),
     ("min_corner_distance_rate", "minCornerDistanceRate", float, 0.05, 0.0, 1.0),
     ("min_distance_to_border", "minDistanceToBorder", int, 3, 0, 1000),
     ("min_otsu_std_dev", "minOtsuStdDev", float, 5.0, 0.0, 255.0),
-    ("perspective_remove_pixel_per_cell", "perspectiveRemovePixelPerCell", int, 4, 1, 100),
+    ("perspective_remove_pixel_per_cell", "perspectiveRemovePixelPerCell", int, 8, 1, 100),
     ("perspective_remove_ignored_margin_per_cell", "perspectiveRemoveIgnoredMarginPerCell",
      float, 0.13, 0.0, 0.49),
     ("max_erroneous_bits_in_border_rate", "maxErroneousBitsInBorderRate", float, 0.35, 0.0, 1.0),

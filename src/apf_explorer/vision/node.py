@@ -52,7 +52,7 @@ def _frame(get_param, name, default):
     value = params.checked(get_param, name, default, str)
     if value.startswith('/') or value.strip() != value or ' ' in value:
         raise params.ParamError("parameter %s=%r: expected a tf2 frame id (no leading '/', "
-                                "no spaces) or '' " % (name, value))
+                                "no spaces) or ''" % (name, value))
     return value
 
 
@@ -90,8 +90,9 @@ def read_params(get_param):
 
 
 class Stats:
-    """Latency (image stamp -> markers_list publication, simulated time) and thread CPU
-    time per processed frame, summarised and reset every ``period`` simulated seconds."""
+    """Per processed frame, in simulated time: latency (image stamp -> markers_list
+    publication) and the part of it before the callback started (transport from the
+    camera); thread CPU time of the callback. Means and maxima since the last reset."""
 
     def __init__(self):
         self.reset()
@@ -99,22 +100,27 @@ class Stats:
     def reset(self):
         self.frames = self.with_markers = 0
         self.latency_sum = self.latency_max = 0.0
+        self.arrival_sum = self.arrival_max = 0.0
         self.cpu_sum = self.cpu_max = 0.0
 
-    def add(self, latency, cpu, seen):
+    def add(self, latency, arrival, cpu, seen):
         self.frames += 1
         self.with_markers += bool(seen)
         self.latency_sum += latency
         self.latency_max = max(self.latency_max, latency)
+        self.arrival_sum += arrival
+        self.arrival_max = max(self.arrival_max, arrival)
         self.cpu_sum += cpu
         self.cpu_max = max(self.cpu_max, cpu)
 
     def line(self):
         n = max(self.frames, 1)
-        return ("%d frames (%d with markers): latency mean %.1f ms, max %.1f ms (simulated); "
-                "cpu mean %.1f ms, max %.1f ms per frame"
+        return ("%d frames (%d with markers): latency mean %.1f ms, max %.1f ms (simulated; "
+                "of which before the callback mean %.1f ms, max %.1f ms); cpu mean %.1f ms, "
+                "max %.1f ms per frame"
                 % (self.frames, self.with_markers, 1e3 * self.latency_sum / n,
-                   1e3 * self.latency_max, 1e3 * self.cpu_sum / n, 1e3 * self.cpu_max))
+                   1e3 * self.latency_max, 1e3 * self.arrival_sum / n, 1e3 * self.arrival_max,
+                   1e3 * self.cpu_sum / n, 1e3 * self.cpu_max))
 
 
 class ArucoMarkerPublisher(object):
@@ -141,11 +147,11 @@ class ArucoMarkerPublisher(object):
       ``~corner_refinement_win_size`` 5 [px], ``~corner_refinement_max_iterations`` 30,
       ``~corner_refinement_min_accuracy`` 0.1 [px], ``~adaptive_thresh_win_size_min`` 3,
       ``~adaptive_thresh_win_size_max`` 23, ``~adaptive_thresh_win_size_step`` 10 [px],
-      ``~adaptive_thresh_constant`` 7 [grey levels], ``~min_marker_perimeter_rate`` 0.03,
+      ``~adaptive_thresh_constant`` 7 [grey levels], ``~min_marker_perimeter_rate`` 0.08,
       ``~max_marker_perimeter_rate`` 4.0 [x the larger image side],
       ``~polygonal_approx_accuracy_rate`` 0.03, ``~min_corner_distance_rate`` 0.05,
       ``~min_distance_to_border`` 3 [px], ``~min_otsu_std_dev`` 5 [grey levels],
-      ``~perspective_remove_pixel_per_cell`` 4, ``~perspective_remove_ignored_margin_per_cell``
+      ``~perspective_remove_pixel_per_cell`` 8, ``~perspective_remove_ignored_margin_per_cell``
       0.13, ``~max_erroneous_bits_in_border_rate`` 0.35, ``~error_correction_rate`` 0.6,
       ``~detect_inverted_marker`` false.
 
@@ -239,6 +245,7 @@ class ArucoMarkerPublisher(object):
 
     def _on_image(self, msg):
         start_cpu = time.thread_time()
+        arrival = rospy.Time.now()
         stamp = msg.header.stamp
         if self._last_stamp is not None and stamp < self._last_stamp:
             self._time_jumped_back(stamp)
@@ -285,7 +292,8 @@ class ArucoMarkerPublisher(object):
                                                                            intrinsics)))
         if want_debug:
             self.pub_debug.publish(self._image(header, self.detector.threshold_image(gray)))
-        self._account(stamp, latency, time.thread_time() - start_cpu, bool(detections))
+        self._account(stamp, latency, (arrival - stamp).to_sec(), time.thread_time() - start_cpu,
+                      bool(detections))
 
     def _time_jumped_back(self, stamp):
         rospy.loginfo("%s: image stamps went back (%.3f s -> %.3f s): simulation reset"
@@ -340,9 +348,9 @@ class ArucoMarkerPublisher(object):
         return Image(header=header, **encode_image(array))
 
     # -- statistics ------------------------------------------------------------------------
-    def _account(self, stamp, latency, cpu, seen):
-        self.stats.add(latency, cpu, seen)
-        self._stats_total.add(latency, cpu, seen)
+    def _account(self, stamp, latency, arrival, cpu, seen):
+        self.stats.add(latency, arrival, cpu, seen)
+        self._stats_total.add(latency, arrival, cpu, seen)
         period = self.cfg['stats_period']
         if period <= 0:
             return

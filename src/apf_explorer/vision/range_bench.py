@@ -38,13 +38,17 @@ CAMERA_AHEAD = 0.2       # [m] camera link ahead of robot_footprint (URDF)
 CLEARANCE = 0.02         # [m] the robot body must stay this far from every obstacle
 SETTLE_STEPS = 5         # physics steps after a pose reset before rendering
 
-# Rotation points: the planner's room arrival points (original-world.md) and the points the
-# room exploration manoeuvre goes to (1 m and 2 m further in -y, report section 6.1.5),
-# plus the base.
+# Rotation points: the planner's room arrival points (original-world.md), the points the
+# room exploration manoeuvre goes to next (1 m and 2 m further in -y, report section
+# 6.1.5), a point about 2 m in front of the room's marker (where it is within range and
+# must be read as itself), and the base.
 ROTATION_POINTS = (
     ("room 1", (7.80, -2.50)), ("room 1", (7.80, -3.50)), ("room 1", (7.80, -4.50)),
+    ("room 1", (7.50, -7.50)),
     ("room 2", (-7.50, -1.50)), ("room 2", (-7.50, -2.50)), ("room 2", (-7.50, -3.50)),
+    ("room 2", (-7.50, -7.50)),
     ("room 3", (7.50, 8.00)), ("room 3", (7.50, 7.00)), ("room 3", (7.50, 6.00)),
+    ("room 3", (7.00, 3.00)),
     ("base", (0.0, 0.0)),
 )
 
@@ -55,6 +59,12 @@ class DistanceResult:
     hits: int                # frames in which the marker's id was found
     frames: int
     others: Dict[int, int] = field(default_factory=dict)  # other ids found: id -> frames
+    range_errors: List[float] = field(default_factory=list)  # |tvec| / true range - 1
+
+    @property
+    def range_error(self):
+        """Mean absolute relative error of the estimated camera-to-marker range."""
+        return float(np.mean(np.abs(self.range_errors))) if self.range_errors else None
 
 
 @dataclass
@@ -114,33 +124,26 @@ class Bench:
         eye = self.camera_position() if eye is None else eye
         target = np.asarray(marker.position) + 0.003 * np.asarray(marker.normal)
         facing = float(np.dot(np.asarray(marker.normal), eye - target)) > 0
-        hit = pb.rayTest(eye.tolist(), target.tolist(), physicsClientId=self.sim.client)[0]
+        start = eye + 0.01 * (target - eye) / np.linalg.norm(target - eye)  # off the lens
+        hit = pb.rayTest(start.tolist(), target.tolist(), physicsClientId=self.sim.client)[0]
         plate = self.sim.built.marker_bodies.get(marker.id)
         return facing and (hit[0] == -1 or hit[0] == plate)
 
     def view_pose(self, marker, distance, angle):
         """(x, y, yaw) of robot_footprint for the camera to face ``marker`` from
         ``distance`` [m] at ``angle`` [rad] off its normal."""
-        n = np.asarray(marker.normal[:2], dtype=float)
-        n /= np.linalg.norm(n)
-        right = np.array([-n[1], n[0]])          # up x normal, in the ground plane
-        centre = np.asarray(marker.position[:2], dtype=float)
-        cam = centre + distance * (math.cos(angle) * n + math.sin(angle) * right)
-        heading = centre - cam
-        yaw = math.atan2(heading[1], heading[0])
-        base = cam - CAMERA_AHEAD * np.array([math.cos(yaw), math.sin(yaw)])
-        return float(base[0]), float(base[1]), yaw
+        return view_pose(marker.position, marker.normal, distance, angle)
 
     # -- frames ---------------------------------------------------------------------------
-    def frame_ids(self):
-        """Render the current view and detect; returns the ids found (sorted)."""
+    def frame(self):
+        """Render the current view and detect; returns the detections (sorted by id)."""
         rgb, _ = self.sim.render()
         data = rgb.tobytes()
         start = time.thread_time()
         gray, _ = decode_image("rgb8", rgb.shape[1], rgb.shape[0], 3 * rgb.shape[1], data)
         found = self.detector.detect(gray, self.intrinsics)
         self.cpu.append(time.thread_time() - start)
-        return [d.id for d in found]
+        return found
 
     # -- range ----------------------------------------------------------------------------
     def sweep(self, marker_id, angle_deg, start=0.5, step=0.25, max_distance=6.0, frames=10,
@@ -163,12 +166,18 @@ class Bench:
                 jx, jy = self.rng.uniform(-self.jitter_xy, self.jitter_xy, 2)
                 jyaw = self.rng.uniform(-self.jitter_yaw, self.jitter_yaw)
                 self.place(x + jx, y + jy, yaw + jyaw)
-                ids = self.frame_ids()
-                if marker_id in ids:
+                true_range = float(np.linalg.norm(np.asarray(marker.position)
+                                                  - self.camera_position()))
+                found = self.frame()
+                for det in found:
+                    if det.id == marker_id:
+                        if det.tvec is not None:
+                            result.range_errors.append(
+                                float(np.linalg.norm(det.tvec)) / true_range - 1.0)
+                    else:
+                        result.others[det.id] = result.others.get(det.id, 0) + 1
+                if any(det.id == marker_id for det in found):
                     result.hits += 1
-                for other in ids:
-                    if other != marker_id:
-                        result.others[other] = result.others.get(other, 0) + 1
             results.append(result)
             misses = 0 if result.hits >= min_hits else misses + 1
             if give_up and misses >= give_up:
@@ -188,7 +197,7 @@ class Bench:
             if not self.place(x, y, yaw):
                 raise ValueError("rotation point (%.2f, %.2f) is too close to an obstacle"
                                  % (x, y))
-            ids = self.frame_ids()
+            ids = [det.id for det in self.frame()]
             eye = self.camera_position()
             for i in ids:
                 seen[i] = seen.get(i, 0) + 1
@@ -197,6 +206,22 @@ class Bench:
                 elif not self.in_sight(self.markers[i], eye):
                     false.append((yaw_deg, i, "marker not in line of sight"))
         return n, seen, false
+
+
+def view_pose(position, normal, distance, angle, camera_ahead=CAMERA_AHEAD):
+    """(x, y, yaw) of robot_footprint such that the camera, ``camera_ahead`` [m] in front
+    of it, is ``distance`` [m] from the marker centre ``position`` horizontally, on the
+    line ``angle`` [rad] off the marker's ``normal`` (positive: towards the marker's
+    right seen from the front), and looks at the centre."""
+    n = np.asarray(normal[:2], dtype=float)
+    n /= np.linalg.norm(n)
+    right = np.array([-n[1], n[0]])          # up x normal, in the ground plane
+    centre = np.asarray(position[:2], dtype=float)
+    cam = centre + distance * (math.cos(angle) * n + math.sin(angle) * right)
+    heading = centre - cam
+    yaw = math.atan2(heading[1], heading[0])
+    base = cam - camera_ahead * np.array([math.cos(yaw), math.sin(yaw)])
+    return float(base[0]), float(base[1]), yaw
 
 
 def summary_ms(values):
