@@ -16,6 +16,7 @@ catkin_install_python(PROGRAMS
   nodes/slam_gmapping
   nodes/map_saver
   nodes/aruco_marker_publisher
+  nodes/navigation
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

@@ -49,6 +49,7 @@
     <arg name="profile" value="$(arg profile)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="false"/>
+    <arg name="result_file" value="$(eval run_dir + '/navigation_result.json' if run_dir else '')"/>
   </include>
 
   <node pkg="apf_explorer" type="path_publisher" name="path_publisher"/>

@@ -218,10 +218,28 @@ class Supervisor:
                 self._line(self._progress())
                 last_plain = now
         if result is None:
-            result = {"outcome": "aborted",
-                      "reason": reason or "shut down before the mission ended",
-                      "sim_time_s": round(rospy.get_time(), 3)}
+            result = self._result_from_navigation(reason)
         return self.finish(result)
+
+    def _result_from_navigation(self, reason):
+        """The navigation node's result file in the run folder, else its last status."""
+        path = os.path.join(self.run_dir, "navigation_result.json")
+        try:
+            with open(path) as fh:
+                return json.load(fh)
+        except (OSError, ValueError):
+            pass
+        with self._lock:
+            status = self.status
+        if status.startswith("done") and ": " in status:
+            detail = status.split(": ", 1)[1]
+            outcome = ("aborted" if detail.startswith("aborted") else
+                       "not_found" if " not found" in detail else
+                       "found" if detail.startswith("found") else "aborted")
+            return {"outcome": outcome, "reason": detail,
+                    "sim_time_s": round(self.rospy.get_time(), 3)}
+        return {"outcome": "aborted", "reason": reason or "shut down before the mission ended",
+                "sim_time_s": round(self.rospy.get_time(), 3)}
 
     def finish(self, result):
         result = dict(result)
