@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from apf_explorer.kinematics import unicycle_to_wheels, wheels_to_unicycle
+from apf_explorer.kinematics import wheels_to_unicycle
 from apf_explorer.sim import sdf
 
 WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4

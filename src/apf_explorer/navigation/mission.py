@@ -18,7 +18,10 @@ Mission, in order of the rooms list (worst case: base, room 1, room 2, room 3, b
    minimum step, or after ``max_steps`` steps. Optional (``side_clearance`` > 0):
    alternate each step toward the left and the right side wall, stopping
    ``side_clearance`` from it as measured by the lidar, so that markers on the side
-   walls come within the camera's reading range whatever the room's width.
+   walls come within the camera's reading range whatever the room's width (a centre
+   line 2.4 m from both side walls, the report's, reads them only if the camera does
+   beyond ~2.3 m); at the far side one more turn near the other side wall covers the
+   far corners.
 3. Any marker id read in the room that is not the target ends the room; the target
    ends the mission's search (found in that room). Ids are recorded wherever they are
    read; the target ends the search wherever it is read.
@@ -41,7 +44,7 @@ from the goal's side, a random length that grows with every repeat, so the robot
 never stays trapped; the mission's time limit is the last resort (outcome "aborted").
 """
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import List, Optional, Tuple
 
 import numpy as np
@@ -395,9 +398,11 @@ class Mission:
         self._room_steps = 0
         self._explore_goal = None
         self._side = 1
+        self._swept = False
         self._activity = None
         self._leg_minima = []             # (position, count) of this leg's minima
         self._pending = []                # waypoints before the next goal
+        self._pending_next = 'room'       # after them: 'room' (the next one) or 'home'
         self._path = []                   # odometry positions (every >= 5 cm)
         self._entry = {}                  # room name -> retrace waypoint
         self._last_pos = None
@@ -538,12 +543,13 @@ class Mission:
 
     def _leave_room(self, obs, why):
         room = self.cfg.rooms[self._room_index]
+        arrived = self.state != 'transit'    # read on the way in: nothing to retrace
         self.state = 'leave'
         self.detail = "%s: leaving it" % why
         self._pending_next = 'home' if self.found else 'room'
         pos = np.array(obs.pose[:2])
         self._pending = []
-        if self.cfg.retrace:
+        if self.cfg.retrace and arrived:
             goal = np.array(room.goal)
             if math.hypot(*(pos - goal)) > self.cfg.pass_tolerance:
                 self._pending.append(goal)
@@ -615,6 +621,7 @@ class Mission:
                 self._entry[room.name] = back
             self.state = 'explore'
             self._room_steps = 0
+            self._swept = False
             self._explore_goal = np.array(room.goal, dtype=float)
             self._side = 1
             self._start_rotation(obs)
@@ -657,21 +664,30 @@ class Mission:
         if far is None:
             far = 0.0
         available = far - cfg.far_side_distance
-        if self._room_steps >= room.max_steps or available < cfg.min_step:
-            why = ("far side reached (%.1f m ahead)" % far if available < cfg.min_step
+        at_far_side = available < cfg.min_step
+        if self._room_steps >= room.max_steps or (at_far_side and not self._can_sweep()):
+            why = ("far side reached (%.1f m ahead)" % far if at_far_side
                    else "%d steps done" % self._room_steps)
             self._leave_room(obs, "%s explored, %d not read (%s)"
                              % (room.name, cfg.target_id, why))
             return
-        step = min(cfg.explore_step, available)
         self._room_steps += 1
+        if at_far_side:
+            # zig-zag: the last turn was near one side wall; turn once more near the
+            # other one, along the far side, before calling the room explored.
+            self._swept = True
+            step, what = 0.0, "last step along the far side"
+        else:
+            step, what = min(cfg.explore_step, available), "step %d" % self._room_steps
         goal = self._explore_goal + step * direction
         if cfg.side_clearance > 0.0:
             goal = self._lateral(goal, room, memory)
         self._explore_goal = goal
-        self.detail = "exploring %s: step %d to (%.2f, %.2f)" % (
-            room.name, self._room_steps, goal[0], goal[1])
+        self.detail = "exploring %s: %s to (%.2f, %.2f)" % (room.name, what, goal[0], goal[1])
         self._goto(obs, goal, stop=True, timeout=cfg.explore_leg_timeout)
+
+    def _can_sweep(self):
+        return self.cfg.side_clearance > 0.0 and not self._swept and self._room_steps > 0
 
     def _lateral(self, goal, room, memory):
         """Zig-zag: move the step's goal toward one side wall, alternately."""
@@ -681,16 +697,19 @@ class Mission:
         side = self._side
         self._side = -self._side
         centre = memory.centre
-        free = memory.free_distance(math.atan2(side * left[1], side * left[0]),
-                                    math.radians(5.0))
-        if free is None:
-            return goal
-        along_room = np.array(room.goal, dtype=float)
-        lat_centre = float(np.dot(centre - along_room, left))
-        target = lat_centre + side * max(0.0, free - cfg.side_clearance)
-        target = max(-cfg.max_lateral, min(cfg.max_lateral, target))
-        lat_goal = float(np.dot(goal - along_room, left))
-        return goal + (target - lat_goal) * left
+        origin = np.array(room.goal, dtype=float)
+        on_line = goal - float(np.dot(goal - origin, left)) * left   # back on the arrival line
+        best = on_line
+        # The largest offset toward ``side`` such that the point side_clearance further
+        # sideways was seen free from the turn's centre (what the lidar saw).
+        for k in range(1, int(cfg.max_lateral / 0.1) + 1):
+            cand = on_line + side * 0.1 * k * left
+            vec = cand + side * cfg.side_clearance * left - centre
+            free = memory.free_distance(math.atan2(vec[1], vec[0]), math.radians(2.0))
+            if free is None or free < math.hypot(*vec):
+                break
+            best = cand
+        return best
 
     # -- local minima ---------------------------------------------------------------
     def _escape(self, obs, goto, step, trigger):

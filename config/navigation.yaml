@@ -1,0 +1,124 @@
+# Parameters of the navigation node (apf_explorer.navigation.node, node name
+# mobile_navigation_node), loaded into its private namespace by launch/navigation.launch.
+# Technical report chapter 6. The top level is the tuned default profile; profile:=report
+# (launch arg) overlays profiles/report below: the report's exact gains and manoeuvres.
+
+# -- loops -----------------------------------------------------------------------------
+planner_rate: 100.0      # [Hz] simulated time; the report's planner thread
+controller_rate: 100.0   # [Hz] simulated time; the report's controller thread (Ts 10 ms)
+max_dt_factor: 5.0       # [-] a late cycle integrates at most this many nominal periods
+stale_timeout: 0.3       # [s] simulated; odometry or scan older than this stops the wheels
+warn_period: 2.0         # [s] throttle period of repeated warnings
+odom_frame: odom         # frame of /odom's pose, of the goals and of the published setpoints
+base_frame: robot_footprint  # robot frame; the lidar's pose in it comes from tf
+tf_timeout: 10.0         # [s] to find the lidar's pose in tf at start
+seed: 0                  # random escapes (numpy generator seed)
+result_file: ""          # JSON result written at the end; "" = none (launch arg)
+
+# -- goals: the only map knowledge (original-world.md) ----------------------------------
+# name, goal: arrival point [m] in the odom frame (= world at start), direction: the way
+# the room extends from it (the report's "y decreased by 1"), max_steps: exploration
+# steps at most (the lidar usually ends the room first, see far_side_distance).
+rooms:
+  - {name: room1, goal: [7.80, -2.50], direction: [0.0, -1.0], max_steps: 8}
+  - {name: room2, goal: [-7.50, -1.50], direction: [0.0, -1.0], max_steps: 8}
+  - {name: room3, goal: [7.50, 8.00], direction: [0.0, -1.0], max_steps: 8}
+base: [0.0, 0.0]         # [m] start and end of the mission
+
+# -- APF planner (eqs. 17-35) -------------------------------------------------------------
+k_a: 1.7                 # attractive gain (report 1.6); cruise speed ~ k_a / k_d = 0.85 m/s
+k_r: 0.08                # repulsive gain (report 0.08)
+k_d: 2.0                 # [1/s] damping k, eq. 34 (report 2.5)
+eta_0: 2.0               # [m] range of influence of the fake obstacles (report 2)
+gamma: 2.0               # repulsive exponent, eq. 25 (report 2)
+sector_deg: 180.0        # [deg] lidar sector ahead that repels (report 90; the whole scan
+                         # keeps door corners beside the robot repelling: leaving room 3,
+                         # 0.69 m clearance instead of 0.10 m in the kinematic model)
+switch_radius: 1.0       # [m] conic -> paraboloid switch, eq. 21
+max_setpoint_speed: 1.0  # [m/s] clamp of the velocity setpoint (anti wind-up); 0 = none
+lm_force: 0.05           # eq. 35: |f_t| below this ...
+lm_potential: 0.5        # eq. 35: ... while U_t is above this
+lm_grace: 1.0            # [s] "not at the start": eq. 35 is ignored this long after a reset
+lm_persist: 0.2          # [s] eq. 35 must hold this long (0 = one cycle, as the report)
+
+# -- I/O-linearization controller (eqs. 36-45) -------------------------------------------
+b: 0.1                   # [m] point B ahead of the wheel axle (report 0.1)
+k1: 0.1                  # [1/s] position gain on y1 (report 0.1)
+k2: 0.1                  # [1/s] position gain on y2 (report 0.1)
+wheel_radius: 0.1        # [m] (URDF)
+wheel_separation: 0.4    # [m] (URDF)
+max_wheel_speed: 9.0     # [rad/s] both wheels scaled down together beyond it; 0 = none
+max_wheel_accel: 30.0    # [rad/s^2] rate limiter (the report's future-work filter); 0 = off
+# Worst case (id 8) in the simulator run in lockstep with these cores, without ROS: with
+# both limits 184 s, path 88 m, largest odometry error 0.07 m; without the rate limiter
+# 200 s, 94 m, 0.20 m (the turns overshoot); without either 179 s, 87 m, 0.58 m (the
+# wheels spin up to 20 rad/s in sharp turns). A slower limiter (12 rad/s^2) lags the
+# heading loop of b = 0.1 so much that the robot circles: keep it >= 30 with b = 0.1.
+
+# -- exploration (6.1.5) ----------------------------------------------------------------
+arrive_tolerance: 0.3    # [m] a goal is reached within this distance ...
+arrive_speed: 0.15       # [m/s] ... at this speed or less
+rotate_speed: 1.4        # [rad/s] w of the 360-degree turn, v = 0 (report 0.5)
+rotate_angle_deg: 360.0  # [deg] one full turn, measured on the odometry yaw
+explore_step: 1.5        # [m] each step moves the goal this far into the room (report 1)
+min_step: 0.4            # [m] if less than this is left before the far side: explored
+far_side_distance: 1.8   # [m] the robot stops this far from the room's far side (lidar)
+far_side_width_deg: 10.0 # [deg] half width of the lidar look-up toward the far side
+side_clearance: 1.6      # [m] > 0: zig-zag toward the side walls, stopping this far from
+                         # them (lidar), so that side-wall markers come within reading
+                         # range; 0 = the report's centre line (in a 4.8 m room its turns
+                         # are 2.4 m from both side walls: read only if the camera reads
+                         # beyond ~2.3 m; kinematic model at 2.2 m: 5 of 11 spots read
+                         # in room 3, with the zig-zag 11 of 11)
+max_lateral: 2.0         # [m] largest zig-zag offset from the arrival point's line
+explore_leg_timeout: 40.0  # [s] an exploration step taking longer turns where it is
+
+# -- leaving a room ------------------------------------------------------------------------
+retrace: true            # go back out the way the robot came in (arrival point, then ...)
+retrace_distance: 3.5    # [m] ... the odometry-path point this far before the arrival
+pass_tolerance: 0.6      # [m] pass-through waypoints count as reached this close
+
+# -- local minima (6.1.6) ---------------------------------------------------------------
+escape_back: 1.0         # [m] the "[" / "]" manoeuvre: back (away from the goal) ...
+escape_side: 3.0         # [m] ... sideways ...
+escape_forward: 1.0      # [m] ... forward
+escape_side_rule: open   # open (side the lidar sees freer) | report (negative y) | random
+escape_speed: 0.3        # [m/s] setpoint speed of the manoeuvre's moves
+escape_stop_range: 0.4   # [m] a move stops when a lidar range toward its direction is below
+escape_stop_width_deg: 45.0  # [deg] half width of "toward its direction"
+move_tolerance: 0.15     # [m] a move is complete this close to its end point
+move_timeout: 6.0        # [s] beyond its nominal duration a move ends anyway
+same_radius: 1.0         # [m] a minimum this close to an earlier one (same goal) repeats it
+random_min: 1.0          # [m] random move length on the first repeat: uniform in
+random_max: 2.5          # [m]   [random_min, random_max] times the repeat count ...
+random_cap: 6.0          # [m]   ... at most this
+stall_time: 12.0         # [s] no progress toward the goal for this long = trapped; 0 = off
+stall_progress: 0.3      # [m] the progress that counts
+max_time: 900.0          # [s] simulated; the mission aborts beyond it
+
+# -- display -------------------------------------------------------------------------------
+viz_rate: 5.0            # [Hz] simulated; ~markers (force arrow, current goal, minima)
+force_arrow_scale: 0.5   # [m per m/s^2] length of the force arrow
+path_spacing: 0.1        # [m] between the poses of ~odom_path
+path_every: 5            # ~odom_path is published every path_every-th ~markers update
+
+# -- profiles ------------------------------------------------------------------------------
+profiles:
+  report:                # the original's numbers (technical report 6.1.4, 6.1.5, 6.2.2, 6.1.6)
+    k_a: 1.6
+    k_r: 0.08
+    k_d: 2.5
+    sector_deg: 90.0
+    max_setpoint_speed: 0.0
+    b: 0.1
+    k1: 0.1
+    k2: 0.1
+    max_wheel_accel: 0.0
+    rotate_speed: 0.5
+    explore_step: 1.0
+    side_clearance: 0.0
+    escape_side_rule: report
+    # kept from the default profile (no report counterpart; they only add safety):
+    # max_wheel_speed (a motor limit; id 8 with it: 361 s, 0 contacts, odometry error
+    # 0.08 m; without it 381 s, 0.43 m), retrace, stall_time, lm_grace, lm_persist,
+    # the stale-input stop.

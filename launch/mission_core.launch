@@ -1,0 +1,43 @@
+<?xml version="1.0"?>
+<!-- A minimal mission: simulator + odometry + navigation (no camera pipeline, mapping or rviz).
+     roslaunch apf_explorer mission_core.launch marker_id:=8 [real_time_factor:=0]
+     The marker ids come from /aruco_marker_publisher/markers_list, which this file does not start
+     (launch/mission.launch adds the ArUco node). Ends when the navigation node ends. -->
+<launch>
+  <arg name="marker_id" default="" doc="id of the marker to find (0..1023); empty = ask on the terminal"/>
+  <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
+  <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
+  <arg name="x" default="0.0" doc="spawn x [m]"/>
+  <arg name="y" default="0.0" doc="spawn y [m]"/>
+  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible"/>
+  <arg name="odometry" default="imu" doc="odometry yaw source: imu or passive"/>
+  <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
+  <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
+  <arg name="result_file" default="" doc="absolute path of the JSON result; empty = none"/>
+  <arg name="lockstep_topics" default="[/odom, /mobile_navigation_node/setpoint]"
+       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
+
+  <include file="$(find apf_explorer)/launch/sim.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="gui" value="$(arg gui)"/>
+    <arg name="x" value="$(arg x)"/>
+    <arg name="y" value="$(arg y)"/>
+    <arg name="yaw" value="$(arg yaw)"/>
+    <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="lockstep_topics" value="$(arg lockstep_topics)"/>
+  </include>
+  <include file="$(find apf_explorer)/launch/odometry.launch">
+    <arg name="odometry" value="$(arg odometry)"/>
+    <arg name="x" value="$(arg x)"/>
+    <arg name="y" value="$(arg y)"/>
+    <arg name="yaw" value="$(arg yaw)"/>
+  </include>
+  <include file="$(find apf_explorer)/launch/navigation.launch">
+    <arg name="marker_id" value="$(arg marker_id)"/>
+    <arg name="profile" value="$(arg profile)"/>
+    <arg name="result_file" value="$(arg result_file)"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+</launch>

@@ -1,0 +1,559 @@
+"""The ``mobile_navigation_node``: online APF planner + I/O-linearization controller +
+the marker-search mission, technical report chapter 6.
+
+Thin rospy layer over the rospy-free cores:
+:mod:`apf_explorer.navigation.apf` (eqs. 17-35), :mod:`apf_explorer.navigation.controller`
+(eqs. 36-46) and :mod:`apf_explorer.navigation.mission` (sections 6.1.5, 6.1.6).
+
+Two threads at 100 Hz of simulated time, as the report's boost threads: the planner
+(steps the mission, which runs the APF or a manoeuvre, and publishes the setpoints
+under a lock) and the controller (tracks the latest setpoints with the odometry it
+has, publishes the wheel commands). Both wait for the first odometry (and the planner
+for the first scan); the subscriber callbacks run in rospy's own threads.
+
+Topics (relative names; the launch file runs the node in the root namespace):
+
+- subscribes ``odom`` (nav_msgs/Odometry: pose in the odometry frame, twist in the
+  child frame per REP 105; the only localisation), ``scan`` (sensor_msgs/LaserScan),
+  ``aruco_marker_publisher/markers_list`` (std_msgs/UInt32MultiArray; every listed id
+  counts, not only index 0);
+- publishes ``left_wheel_velocity_controller/command`` and
+  ``right_wheel_velocity_controller/command`` (std_msgs/Float64, rad/s),
+  ``mission/status`` (std_msgs/String, latched: "<state> room=<room>: <detail>"),
+  ``~setpoint`` (nav_msgs/Odometry: pose = position setpoint, twist = velocity
+  setpoint; the robot's own position and zero while turning or stopped; every
+  controller cycle, 100 Hz, so the simulator's lockstep can wait on it),
+  ``~tracking_error`` (std_msgs/Float64, the norm of eq. 46 on
+  the point B, 100 Hz), ``~markers`` (visualization_msgs/MarkerArray: goals, the total
+  APF force as an arrow, local-minimum events), ``~odom_path`` (nav_msgs/Path of the
+  odometry).
+
+At the end of the mission it stops the wheels, writes ``~result_file`` (JSON; empty =
+none) and exits: status 0 for the outcomes found and not_found, 1 for aborted; a bad
+parameter is one line on stderr and status 2 before anything moves.
+"""
+import json
+import math
+import os
+import sys
+import threading
+import time
+
+import numpy as np
+
+import rospy
+import tf2_ros
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import ColorRGBA, Float64, String, UInt32MultiArray
+from visualization_msgs.msg import Marker, MarkerArray
+
+from apf_explorer import params
+from apf_explorer.errors import UserError, run_main
+from apf_explorer.navigation.apf import ApfGains, ApfPlanner
+from apf_explorer.navigation.controller import IoLinController
+from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, MissionConfig,
+                                             Observation, Scan, parse_marker_id,
+                                             parse_rooms)
+
+PROG = 'navigation'
+PROMPT = "Set the id to search among 8, 26 and 582: "
+PROFILES = ('default', 'report')
+_MISSING = object()
+
+
+def _frame(get_param, name, default):
+    value = params.checked(get_param, name, default, str)
+    if not value or value.startswith('/') or value.strip() != value:
+        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
+                                "leading '/', no spaces)" % (name, value))
+    return value
+
+
+def profiled(get_param, profile):
+    """``get_param`` that first looks in ``~profiles/<profile>/`` (profile != default)."""
+    if profile == 'default':
+        return get_param
+
+    def get(name, default):
+        value = get_param('~profiles/%s/%s' % (profile, name.lstrip('~')), _MISSING)
+        return get_param(name, default) if value is _MISSING else value
+    return get
+
+
+def read_params(get_param):
+    """Read and check every private parameter except ~marker_id; returns a dict.
+
+    Raises :class:`apf_explorer.params.ParamError` (one line) on a bad value.
+    """
+    profile = params.checked(get_param, '~profile', 'default', str, choices=PROFILES)
+    if profile != 'default' and get_param('~profiles/' + profile, _MISSING) is _MISSING:
+        raise params.ParamError("parameter ~profile=%r: no ~profiles/%s in the parameter "
+                                "server (load config/navigation.yaml)" % (profile, profile))
+    g = profiled(get_param, profile)
+    pos, chk = params.positive, params.checked
+    p = {'profile': profile}
+    p['planner_rate'] = pos(g, '~planner_rate', 100.0)
+    p['controller_rate'] = pos(g, '~controller_rate', 100.0)
+    p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
+    p['warn_period'] = pos(g, '~warn_period', 2.0)
+    p['max_dt_factor'] = chk(g, '~max_dt_factor', 5.0, float, minimum=1.0)
+    p['odom_frame'] = _frame(g, '~odom_frame', 'odom')
+    p['base_frame'] = _frame(g, '~base_frame', 'robot_footprint')
+    p['tf_timeout'] = pos(g, '~tf_timeout', 10.0)
+    p['result_file'] = chk(g, '~result_file', '', str).strip()
+    p['seed'] = chk(g, '~seed', 0, int, minimum=0)
+    p['viz_rate'] = pos(g, '~viz_rate', 5.0)
+    p['force_arrow_scale'] = pos(g, '~force_arrow_scale', 0.5)
+    p['path_spacing'] = pos(g, '~path_spacing', 0.1)
+    p['path_every'] = chk(g, '~path_every', 5, int, minimum=1)
+    # planner (eqs. 17-35)
+    gains = {}
+    gains['k_a'] = pos(g, '~k_a', 1.6)
+    gains['k_r'] = chk(g, '~k_r', 0.08, float, minimum=0.0)
+    gains['k_d'] = chk(g, '~k_d', 2.5, float, minimum=0.0)
+    gains['eta_0'] = pos(g, '~eta_0', 2.0)
+    gains['gamma'] = chk(g, '~gamma', 2.0, float, minimum=1.0)
+    gains['sector'] = math.radians(chk(g, '~sector_deg', 90.0, float, minimum=1.0,
+                                       maximum=360.0))
+    gains['switch_radius'] = pos(g, '~switch_radius', 1.0)
+    gains['max_speed'] = chk(g, '~max_setpoint_speed', 0.0, float, minimum=0.0)
+    gains['lm_force'] = pos(g, '~lm_force', 0.05)
+    gains['lm_potential'] = chk(g, '~lm_potential', 0.5, float, minimum=0.0)
+    gains['lm_grace'] = chk(g, '~lm_grace', 1.0, float, minimum=0.0)
+    gains['lm_persist'] = chk(g, '~lm_persist', 0.0, float, minimum=0.0)
+    gains['dt'] = 1.0 / p['planner_rate']
+    p['gains'] = gains
+    # controller (eqs. 36-45)
+    ctrl = {}
+    ctrl['b'] = pos(g, '~b', 0.1)
+    ctrl['k1'] = chk(g, '~k1', 0.1, float, minimum=0.0)
+    ctrl['k2'] = chk(g, '~k2', 0.1, float, minimum=0.0)
+    ctrl['wheel_radius'] = pos(g, '~wheel_radius', 0.1)
+    ctrl['wheel_separation'] = pos(g, '~wheel_separation', 0.4)
+    ctrl['max_wheel_speed'] = chk(g, '~max_wheel_speed', 0.0, float, minimum=0.0)
+    ctrl['max_wheel_accel'] = chk(g, '~max_wheel_accel', 0.0, float, minimum=0.0)
+    p['controller'] = ctrl
+    # mission
+    m = {}
+    m['rooms'] = parse_rooms(g('~rooms', None), '~rooms')
+    base = g('~base', [0.0, 0.0])
+    if (not isinstance(base, (list, tuple)) or len(base) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in base)):
+        raise params.ParamError("parameter ~base=%r: expected [x, y] in metres" % (base,))
+    m['base'] = (float(base[0]), float(base[1]))
+    for key, default in (('arrive_tolerance', 0.3), ('arrive_speed', 0.15),
+                         ('pass_tolerance', 0.6), ('rotate_speed', 0.5),
+                         ('explore_step', 1.0), ('escape_speed', 0.3),
+                         ('escape_stop_range', 0.4), ('move_tolerance', 0.15),
+                         ('max_time', 900.0), ('random_min', 1.0), ('random_max', 2.5),
+                         ('random_cap', 6.0), ('same_radius', 1.0)):
+        m[key] = pos(g, '~' + key, default)
+    for key, default in (('min_step', 0.4), ('far_side_distance', 1.8),
+                         ('side_clearance', 0.0), ('max_lateral', 2.0),
+                         ('explore_leg_timeout', 40.0), ('retrace_distance', 3.5),
+                         ('escape_back', 1.0), ('escape_side', 3.0),
+                         ('escape_forward', 1.0), ('move_timeout', 6.0),
+                         ('stall_time', 12.0), ('stall_progress', 0.3)):
+        m[key] = chk(g, '~' + key, default, float, minimum=0.0)
+    m['rotate_angle'] = math.radians(chk(g, '~rotate_angle_deg', 360.0, float,
+                                         minimum=1.0, maximum=720.0))
+    m['far_side_width'] = math.radians(chk(g, '~far_side_width_deg', 10.0, float,
+                                           minimum=0.5, maximum=90.0))
+    m['escape_stop_width'] = math.radians(chk(g, '~escape_stop_width_deg', 45.0, float,
+                                              minimum=1.0, maximum=90.0))
+    m['retrace'] = chk(g, '~retrace', True, bool)
+    m['escape_side_rule'] = chk(g, '~escape_side_rule', 'open', str,
+                                choices=('open', 'report', 'random'))
+    if m['random_max'] < m['random_min']:
+        raise params.ParamError("parameters ~random_min=%r > ~random_max=%r: expected "
+                                "random_min <= random_max" % (m['random_min'], m['random_max']))
+    p['mission'] = m
+    return p
+
+
+def resolve_marker_id(get_param, stdin=None, stdout=None):
+    """The target id: ``~marker_id`` if set (checked, one-line error otherwise); when it
+    is unset or empty and stdin is a terminal, asked as the original did, again after
+    every answer that is not an id; unset without a terminal is an error."""
+    stdin = stdin or sys.stdin
+    stdout = stdout or sys.stdout
+    value = get_param('~marker_id', '')
+    if not (isinstance(value, str) and not value.strip()):
+        return parse_marker_id(value, 'parameter ~marker_id')
+    if not (hasattr(stdin, 'isatty') and stdin.isatty()):
+        raise params.ParamError(
+            "parameter ~marker_id is not set and stdin is not a terminal to ask on: give "
+            "marker_id:=<id> (an integer in 0..%d, e.g. 8, 26 or 582)" % ARUCO_ORIGINAL_MAX_ID)
+    while True:
+        stdout.write(PROMPT)
+        stdout.flush()
+        line = stdin.readline()
+        if not line:
+            raise params.ParamError("no marker id given (end of input on stdin)")
+        try:
+            return parse_marker_id(line, 'answer')
+        except params.ParamError as err:
+            stdout.write("%s\n" % err)
+
+
+def _yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _color(r, g, b, a=1.0):
+    return ColorRGBA(r, g, b, a)
+
+
+class NavigationNode(object):
+    """The mission node. Private parameters: see :func:`read_params` and
+    config/navigation.yaml (the same names, with units and the report's values)."""
+
+    def __init__(self, cfg, target_id):
+        self.cfg = cfg
+        self.target_id = target_id
+        m = dict(cfg['mission'])
+        self.mission = Mission(MissionConfig(target_id=target_id, **m),
+                               ApfPlanner(ApfGains(**cfg['gains'])),
+                               rng=np.random.default_rng(cfg['seed']))
+        self.controller = IoLinController(**cfg['controller'])
+        self.stale = cfg['stale_timeout']
+        self.warn_period = cfg['warn_period']
+
+        self._lock = threading.Lock()
+        self._odom = None             # (t_receipt, x, y, yaw, vx_world, vy_world)
+        self._scan_msg = None         # (t_receipt, LaserScan, pose at receipt)
+        self._scan = None             # Scan built by the planner thread
+        self._scan_stamp = None
+        self._ids = set()             # marker ids since the planner's last cycle
+        self._cmd = None              # latest mission Command
+        self._finished = threading.Event()
+        self._exit_reason = None
+        self._laser_pose = None
+        self._path = Path()
+        self._path.header.frame_id = cfg['odom_frame']
+        self._path_last = None
+        self._viz_count = 0
+        self._wall_start = None
+
+        self._tf_buffer = tf2_ros.Buffer()
+        self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
+        self.p_left = rospy.Publisher('left_wheel_velocity_controller/command', Float64,
+                                      queue_size=1)
+        self.p_right = rospy.Publisher('right_wheel_velocity_controller/command', Float64,
+                                       queue_size=1)
+        self.p_status = rospy.Publisher('mission/status', String, queue_size=10, latch=True)
+        self.p_setpoint = rospy.Publisher('~setpoint', Odometry, queue_size=10)
+        self.p_error = rospy.Publisher('~tracking_error', Float64, queue_size=10)
+        self.p_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2, latch=True)
+        self.p_path = rospy.Publisher('~odom_path', Path, queue_size=1, latch=True)
+        rospy.Subscriber('odom', Odometry, self._on_odom, queue_size=20, tcp_nodelay=True)
+        rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
+        rospy.Subscriber('aruco_marker_publisher/markers_list', UInt32MultiArray,
+                         self._on_markers, queue_size=20)
+        self._status_text = None
+        self._publish_status()
+        rospy.loginfo("navigation: target id %d, profile %s, rooms %s", target_id,
+                      cfg['profile'], ", ".join(r.name for r in self.mission.cfg.rooms))
+
+    # -- callbacks ---------------------------------------------------------------------
+    def _on_odom(self, msg):
+        p = msg.pose.pose
+        yaw = _yaw(p.orientation)
+        tw = msg.twist.twist.linear
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = c * tw.x - s * tw.y, s * tw.x + c * tw.y   # child frame -> odom frame
+        now = rospy.get_time()
+        with self._lock:
+            self._odom = (now, p.position.x, p.position.y, yaw, vx, vy)
+        last = self._path_last
+        if last is None or math.hypot(p.position.x - last[0],
+                                      p.position.y - last[1]) >= self.cfg['path_spacing']:
+            self._path_last = (p.position.x, p.position.y)
+            ps = PoseStamped()
+            ps.header.frame_id = self.cfg['odom_frame']
+            ps.header.stamp = msg.header.stamp
+            ps.pose = p
+            with self._lock:
+                self._path.poses.append(ps)
+
+    def _on_scan(self, msg):
+        now = rospy.get_time()
+        with self._lock:
+            odom = self._odom
+            self._scan_msg = (now, msg, None if odom is None else odom[1:4])
+
+    def _on_markers(self, msg):
+        with self._lock:
+            self._ids.update(int(i) for i in msg.data)
+
+    # -- helpers ------------------------------------------------------------------------
+    def _publish_status(self):
+        text = self.mission.status
+        if text != self._status_text:
+            self._status_text = text
+            self.p_status.publish(String(text))
+            rospy.loginfo("navigation: %s", text)
+
+    def _wheels(self, left, right):
+        self.p_left.publish(Float64(left))
+        self.p_right.publish(Float64(right))
+
+    def _lookup_laser(self, frame):
+        try:
+            tf = self._tf_buffer.lookup_transform(self.cfg['base_frame'], frame, rospy.Time(0),
+                                                  rospy.Duration(self.cfg['tf_timeout']))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                tf2_ros.ExtrapolationException) as err:
+            raise UserError("no tf from %s to the scan's frame %s within %.0f s: %s"
+                            % (self.cfg['base_frame'], frame, self.cfg['tf_timeout'], err))
+        t, q = tf.transform.translation, tf.transform.rotation
+        return (t.x, t.y, _yaw(q))
+
+    def _fresh(self, now, with_scan=True):
+        with self._lock:
+            odom, scan = self._odom, self._scan_msg
+        if odom is None or now - odom[0] > self.stale:
+            return False, "odometry"
+        if with_scan and (scan is None or now - scan[0] > self.stale):
+            return False, "scan"
+        return True, None
+
+    # -- planner thread ---------------------------------------------------------------
+    def _wait_inputs(self, need_scan):
+        while not rospy.is_shutdown() and not self._finished.is_set():
+            with self._lock:
+                ok = self._odom is not None and (not need_scan or self._scan_msg is not None)
+            if ok:
+                return True
+            time.sleep(0.01)
+        return False
+
+    def planner_loop(self):
+        try:
+            self._planner_loop()
+        except Exception as err:      # noqa: BLE001 - end the mission; run() re-raises it
+            self.mission.abort(rospy.get_time(), "planner error: %s" % (err,))
+            self._exit_reason = err
+        finally:
+            self._finished.set()
+
+    def _planner_loop(self):
+        if not self._wait_inputs(need_scan=True):
+            return
+        with self._lock:
+            frame = self._scan_msg[1].header.frame_id
+        self._laser_pose = self._lookup_laser(frame)
+        rospy.loginfo("navigation: lidar %s at (%.3f, %.3f, %.3f) in %s", frame,
+                      self._laser_pose[0], self._laser_pose[1], self._laser_pose[2],
+                      self.cfg['base_frame'])
+        rate = rospy.Rate(self.cfg['planner_rate'])
+        nominal = 1.0 / self.cfg['planner_rate']
+        last_t = None
+        next_viz = 0.0
+        viz_period = 1.0 / self.cfg['viz_rate']
+        self._publish_goals()
+        self._wall_start = time.monotonic()
+        while not rospy.is_shutdown():
+            now = rospy.get_time()
+            if last_t is not None and now < last_t:
+                self.mission.abort(now, "simulated time moved backwards (%.3f -> %.3f s)"
+                                   % (last_t, now))
+                break
+            ok, what = self._fresh(now)
+            if ok:
+                dt = nominal if last_t is None else min(max(now - last_t, 0.0),
+                                                        self.cfg['max_dt_factor'] * nominal)
+                obs = self._observation(now, dt)
+                cmd = self.mission.step(obs)
+                with self._lock:
+                    self._cmd = cmd
+                self._publish_status()
+                if now >= next_viz:
+                    next_viz = now + viz_period
+                    self._publish_viz(obs, cmd)
+            last_t = now
+            if self.mission.done:
+                break
+            try:
+                rate.sleep()
+            except rospy.ROSTimeMovedBackwardsException:
+                self.mission.abort(rospy.get_time(), "simulated time moved backwards")
+                break
+            except rospy.ROSInterruptException:
+                break
+        self._publish_status()
+
+    def _observation(self, now, dt):
+        with self._lock:
+            t, x, y, yaw, vx, vy = self._odom
+            scan_msg = self._scan_msg
+            ids = tuple(sorted(self._ids))
+            self._ids.clear()
+        stamp, msg, pose = scan_msg
+        if stamp != self._scan_stamp:
+            self._scan_stamp = stamp
+            self._scan = Scan(msg.ranges, msg.angle_min, msg.angle_increment,
+                              pose if pose is not None else (x, y, yaw), self._laser_pose,
+                              msg.range_min, msg.range_max, stamp=stamp)
+        return Observation(now, (x, y, yaw), (vx, vy), self._scan, ids, dt)
+
+    # -- controller thread ------------------------------------------------------------
+    def controller_loop(self):
+        if not self._wait_inputs(need_scan=False):
+            return
+        rate = rospy.Rate(self.cfg['controller_rate'])
+        nominal = 1.0 / self.cfg['controller_rate']
+        sp_msg = Odometry()
+        sp_msg.header.frame_id = self.cfg['odom_frame']
+        sp_msg.child_frame_id = self.cfg['odom_frame']
+        sp_msg.pose.pose.orientation.w = 1.0
+        last_t = None
+        stopped = False
+        while not rospy.is_shutdown() and not self._finished.is_set():
+            now = rospy.get_time()
+            dt = nominal if last_t is None else min(max(now - last_t, 0.0), 5.0 * nominal)
+            last_t = now
+            with self._lock:
+                cmd = self._cmd
+                odom = self._odom
+            ok, what = self._fresh(now, with_scan=True)
+            _, x, y, yaw, _, _ = odom
+            sp_q, sp_v = (x, y), (0.0, 0.0)    # what is asked when not tracking: stay
+            if not ok or cmd is None:
+                if not ok:
+                    rospy.logwarn_throttle(self.warn_period, "navigation: no fresh %s for "
+                                           "%.1f s (simulated): wheels stopped" % (what, self.stale))
+                    stopped = True
+                out = self.controller.stop()
+            else:
+                if stopped:
+                    rospy.loginfo("navigation: inputs fresh again: resuming")
+                    stopped = False
+                if cmd.mode == 'track':
+                    out = self.controller.track(x, y, yaw, cmd.sp_q, cmd.sp_v, dt)
+                    sp_q, sp_v = cmd.sp_q, cmd.sp_v
+                elif cmd.mode == 'rotate':
+                    out = self.controller.rotate(cmd.w, dt)
+                else:
+                    out = self.controller.stop()
+            self._wheels(out.w_left, out.w_right)
+            # every cycle, also when stopped: the simulator's lockstep may wait on it
+            sp_msg.header.stamp = rospy.Time.from_sec(now)
+            sp_msg.pose.pose.position.x, sp_msg.pose.pose.position.y = sp_q
+            sp_msg.twist.twist.linear.x, sp_msg.twist.twist.linear.y = sp_v
+            self.p_setpoint.publish(sp_msg)
+            self.p_error.publish(Float64(out.tracking_error))
+            try:
+                rate.sleep()
+            except (rospy.ROSTimeMovedBackwardsException, rospy.ROSInterruptException):
+                break
+        self._wheels(0.0, 0.0)
+
+    # -- visualisation ------------------------------------------------------------------
+    def _marker(self, ns, mid, kind, x, y, z, scale, color, text=None):
+        m = Marker()
+        m.header.frame_id = self.cfg['odom_frame']
+        m.header.stamp = rospy.Time(0)
+        m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+        m.pose.position = Point(x, y, z)
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = scale
+        m.color = color
+        if text is not None:
+            m.text = text
+        return m
+
+    def _publish_goals(self):
+        out = MarkerArray()
+        mc = self.mission.cfg
+        goals = [(r.name, r.goal) for r in mc.rooms] + [('base', mc.base)]
+        for i, (name, (gx, gy)) in enumerate(goals):
+            out.markers.append(self._marker('goals', i, Marker.SPHERE, gx, gy, 0.1,
+                                            (0.3, 0.3, 0.3), _color(0.9, 0.1, 0.1, 0.8)))
+            out.markers.append(self._marker('goal_labels', i, Marker.TEXT_VIEW_FACING,
+                                            gx, gy, 0.5, (0.3, 0.3, 0.3),
+                                            _color(0.9, 0.1, 0.1), name))
+        self.p_markers.publish(out)
+
+    def _publish_viz(self, obs, cmd):
+        out = MarkerArray()
+        x, y, _ = obs.pose
+        arrow = self._marker('apf_force', 0, Marker.ARROW, 0.0, 0.0, 0.0, (0.04, 0.08, 0.1),
+                             _color(0.1, 0.4, 1.0))
+        fx, fy = cmd.force
+        k = self.cfg['force_arrow_scale']
+        arrow.points = [Point(x, y, 0.3), Point(x + k * fx, y + k * fy, 0.3)]
+        out.markers.append(arrow)
+        if cmd.goal is not None:
+            out.markers.append(self._marker('current_goal', 0, Marker.CYLINDER, cmd.goal[0],
+                                            cmd.goal[1], 0.02, (0.25, 0.25, 0.04),
+                                            _color(1.0, 0.6, 0.0, 0.8)))
+        for i, ev in enumerate(self.mission.minima):
+            out.markers.append(self._marker('local_minima', i, Marker.SPHERE, ev.position[0],
+                                            ev.position[1], 0.15, (0.25, 0.25, 0.25),
+                                            _color(0.8, 0.0, 0.8, 0.8)))
+        self.p_markers.publish(out)
+        self._viz_count += 1
+        if self._viz_count % self.cfg['path_every'] == 0:
+            with self._lock:
+                self._path.header.stamp = rospy.Time.from_sec(obs.t)
+                self.p_path.publish(self._path)
+
+    # -- run ------------------------------------------------------------------------------
+    def run(self):
+        """Run the mission; returns the exit status (0 found / not_found, 1 aborted)."""
+        threads = [threading.Thread(target=self.planner_loop, name='planner', daemon=True),
+                   threading.Thread(target=self.controller_loop, name='controller',
+                                    daemon=True)]
+        for th in threads:
+            th.start()
+        while not self._finished.is_set() and not rospy.is_shutdown():
+            self._finished.wait(0.1)
+        if not self.mission.done:
+            self.mission.abort(rospy.get_time(), "node shut down before the mission ended")
+        self._finished.set()
+        for th in threads:
+            th.join(2.0)
+        for _ in range(3):
+            self._wheels(0.0, 0.0)
+            time.sleep(0.05)
+        self._publish_status()
+        wall = None if self._wall_start is None else time.monotonic() - self._wall_start
+        result = self.mission.result(wall)
+        rospy.loginfo("navigation: %s", json.dumps(
+            {k: v for k, v in result.items() if k != 'minima'}))
+        if self.cfg['result_file']:
+            write_result(self.cfg['result_file'], result)
+        time.sleep(0.3)                # let the last zero wheel commands and status go out
+        if isinstance(self._exit_reason, Exception):
+            raise self._exit_reason
+        return 0 if result['outcome'] in ('found', 'not_found') else 1
+
+
+def write_result(path, result):
+    """Write ``result`` as JSON to ``path`` atomically (via a temporary file)."""
+    path = os.path.expanduser(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    tmp = path + '.tmp'
+    with open(tmp, 'w') as f:
+        json.dump(result, f, indent=2)
+        f.write('\n')
+    os.replace(tmp, path)
+
+
+def _main():
+    rospy.init_node('mobile_navigation_node')
+    cfg = read_params(rospy.get_param)
+    target = resolve_marker_id(rospy.get_param)
+    node = NavigationNode(cfg, target)
+    status = node.run()
+    rospy.signal_shutdown('mission over')
+    return status
+
+
+def main():
+    """Entry point of nodes/navigation."""
+    run_main(_main, PROG)

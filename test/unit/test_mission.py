@@ -1,0 +1,342 @@
+"""The marker-search mission (apf_explorer.navigation.mission) and the node's parameter
+and marker-id handling (apf_explorer.navigation.node), without ROS.
+
+Two stand-ins for the simulator: an *ideal* robot that is wherever the setpoints say
+(fast: checks the mission's transitions), and the kinematic world of
+kinematic_world.py (unicycle, lidar cast against the rooms' walls, marker visibility)
+for exploration, clearance and local-minimum escapes.
+"""
+import io
+import math
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from apf_explorer.navigation import node as navnode
+from apf_explorer.navigation.apf import ApfGains, ApfPlanner
+from apf_explorer.navigation.controller import IoLinController
+from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation, PolarMemory,
+                                             Room, Scan, parse_marker_id, parse_rooms)
+from apf_explorer.params import ParamError
+
+from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.join(HERE, '..', '..')
+WORLD = os.path.join(ROOT, 'worlds', 'rooms.world')
+CONFIG = os.path.join(ROOT, 'config', 'navigation.yaml')
+INC = 3.14 / 719
+ROOMS = [Room('room1', (7.8, -2.5)), Room('room2', (-7.5, -1.5)), Room('room3', (7.5, 8.0))]
+
+
+def yaml_store(profile='default', **overrides):
+    raw = yaml.safe_load(open(CONFIG))
+    store = {}
+
+    def put(prefix, d):
+        for k, v in d.items():
+            store[prefix + k] = v
+            if isinstance(v, dict):
+                put(prefix + k + '/', v)
+    put('~', raw)
+    store['~profile'] = profile
+    store.update({'~' + k: v for k, v in overrides.items()})
+    return lambda name, default=None: store.get(name, default)
+
+
+def default_mission(target, rooms=ROOMS, **overrides):
+    cfg = navnode.read_params(yaml_store(**overrides))
+    m = dict(cfg['mission'], rooms=rooms)
+    return (Mission(MissionConfig(target_id=target, **m), ApfPlanner(ApfGains(**cfg['gains'])),
+                    rng=np.random.default_rng(0)),
+            IoLinController(**cfg['controller']))
+
+
+# ------------------------------------------------------------------ ideal robot
+
+
+def free_scan(pose):
+    return Scan(np.full(720, np.inf), -1.57, INC, pose, LASER_POSE, 0.1, 30.0)
+
+
+def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
+    """The robot is where the setpoints put it; a marker is read within ``read`` m;
+    the lidar sees ``geometry`` (None: nothing). Returns the list of
+    (t, x, y, yaw, mode, state, room, goal)."""
+    x = y = yaw = 0.0
+    vel = (0.0, 0.0)
+    trace = []
+    t = 0.0
+
+    def scan_at(pose):
+        if geometry is None:
+            return free_scan(pose)
+        ranges, amin, inc = lidar_ranges(geometry, pose)
+        return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
+    scan = scan_at((x, y, yaw))
+    while t < t_max and not mission.done:
+        if int(round(t / dt)) % 4 == 0:
+            scan = scan_at((x, y, yaw))
+        seen = tuple(i for i, p in markers.items() if math.hypot(x - p[0], y - p[1]) < read)
+        cmd = mission.step(Observation(t, (x, y, yaw), vel, scan, seen, dt))
+        if cmd.mode == 'track':
+            nx, ny = cmd.sp_q
+            if math.hypot(nx - x, ny - y) > 1e-6:
+                yaw = math.atan2(ny - y, nx - x)
+            x, y, vel = nx, ny, cmd.sp_v
+        elif cmd.mode == 'rotate':
+            yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
+            vel = (0.0, 0.0)
+        trace.append((t, x, y, yaw, cmd.mode, mission.state, mission.room, cmd.goal))
+        t += dt
+    return trace
+
+
+# markers where the ideal robot passes while exploring each room (step 3 of 1.5 m)
+IDEAL_MARKERS = {582: (7.8, -7.0), 26: (-7.5, -6.0), 8: (7.5, 5.0)}
+
+
+@pytest.mark.parametrize("target, room, visited", [
+    (582, 'room1', ['room1']),
+    (26, 'room2', ['room1', 'room2']),
+    (8, 'room3', ['room1', 'room2', 'room3']),
+])
+def test_each_target_is_found_in_its_room_then_home(target, room, visited):
+    mission, _ = default_mission(target)
+    trace = ideal_run(mission, IDEAL_MARKERS)
+    assert mission.done and mission.outcome == 'found'
+    assert mission.found_in_room == room
+    assert mission.rooms_visited == visited
+    assert mission.ids_seen == [i for i in (582, 26, 8) if i in IDEAL_MARKERS][:len(visited)]
+    t, x, y = trace[-1][:3]
+    assert math.hypot(x, y) < 0.3                      # home at the base
+    res = mission.result(1.0)
+    assert res['outcome'] == 'found' and res['target_id'] == target
+    assert res['sim_time_s'] == pytest.approx(t, abs=0.02)
+    assert res['path_length_m'] > 2 * math.hypot(7.8, 2.5) - 1.0
+    # a non-target id ended its room at once: the robot never went deeper than it
+    for other, (_, my) in IDEAL_MARKERS.items():
+        if other == target:
+            continue
+        name = {582: 'room1', 26: 'room2', 8: 'room3'}[other]
+        ys = [p[2] for p in trace if p[5] == 'explore' and p[6] == name]
+        if ys:
+            assert min(ys) > my - 1.0
+
+
+def test_unknown_id_explores_every_room_and_is_not_found():
+    mission, _ = default_mission(99)
+    trace = ideal_run(mission, IDEAL_MARKERS)
+    assert mission.outcome == 'not_found' and mission.found_in_room is None
+    assert mission.rooms_visited == ['room1', 'room2', 'room3']
+    assert mission.ids_seen == [582, 26, 8]
+    assert math.hypot(*trace[-1][1:3]) < 0.3
+    assert mission.status.startswith('done')
+
+
+def test_unread_room_ends_after_max_steps_and_turns_360_deg_each_time():
+    rooms = [Room('only', (3.0, 0.0), (0.0, -1.0), max_steps=2)]
+    mission, _ = default_mission(5, rooms=rooms)
+    trace = ideal_run(mission, {})
+    assert mission.outcome == 'not_found'
+    rotating = [p for p in trace if p[4] == 'rotate']
+    w = mission.cfg.rotate_speed
+    turns = len(rotating) * 0.01 * w / (2 * math.pi)
+    assert turns == pytest.approx(3.0, abs=0.05)      # arrival + 2 steps, one turn each
+    ys = [p[2] for p in trace if p[5] == 'explore']
+    assert min(ys) == pytest.approx(-2 * mission.cfg.explore_step, abs=0.35)
+
+
+def test_zigzag_alternates_toward_the_side_walls_and_stops_at_the_far_one():
+    # a room 4.8 m wide (x -2.4..2.4 around the arrival point), far wall at y = -9
+    segs = [(-2.4, 1.0, -2.4, -9.0), (2.4, 1.0, 2.4, -9.0), (-2.4, -9.0, 2.4, -9.0)]
+    room = Geometry(segs)
+    rooms = [Room('box', (0.0, 0.0), (0.0, -1.0), max_steps=10)]
+    mission, _ = default_mission(5, rooms=rooms, side_clearance=1.5, max_lateral=2.0)
+    trace = ideal_run(mission, {}, geometry=room, t_max=300.0)
+    goals = []
+    for p in trace:
+        if p[5] == 'explore' and p[7] is not None and (not goals or goals[-1] != p[7]):
+            goals.append(p[7])
+    lateral = [g[0] for g in goals]
+    assert len(lateral) >= 4
+    signs = [math.copysign(1, v) for v in lateral if abs(v) > 0.3]
+    assert all(a != b for a, b in zip(signs, signs[1:]))          # left, right, left ...
+    assert all(0.5 <= abs(v) <= 2.4 - 1.5 + 0.15 for v in lateral if abs(v) > 0.3)
+    assert min(g[1] for g in goals) > -9.0 + 1.2                  # stops before the far wall
+    assert mission.outcome == 'not_found'
+
+
+def test_target_read_in_transit_counts_for_that_room():
+    mission, _ = default_mission(582)
+    ideal_run(mission, {582: (4.0, -1.3)})             # on the way to room 1
+    assert mission.outcome == 'found' and mission.found_in_room == 'room1'
+    assert mission.rooms_visited == []
+
+
+def test_time_limit_aborts():
+    mission, _ = default_mission(8, max_time=20.0)
+    ideal_run(mission, IDEAL_MARKERS)
+    assert mission.done and mission.outcome == 'aborted'
+    assert 'time limit' in mission.reason
+    assert mission.result()['outcome'] == 'aborted'
+
+
+# ------------------------------------------------------------------ lidar helpers
+
+
+def test_scan_free_distance_and_polar_memory():
+    r = np.full(720, np.inf)
+    r[300:420] = 1.0                                   # something 1 m ahead of the laser
+    scan = Scan(r, -1.57, INC, (0.0, 0.0, 0.0), LASER_POSE, 0.1, 30.0)
+    assert scan.free_distance((0.0, 0.0), 0.0, math.radians(5)) == pytest.approx(1.15, abs=0.01)
+    assert scan.free_distance((0.0, 0.0), math.pi / 2, math.radians(5)) > 29.0
+    assert scan.free_distance((0.0, 0.0), math.pi, math.radians(5)) is None   # behind
+    assert scan.min_range_toward(0.0, math.radians(10)) == pytest.approx(1.0)
+    assert scan.min_range_toward(math.pi, math.radians(10)) is None
+    mem = PolarMemory((0.0, 0.0))
+    for yaw in np.linspace(0, 2 * math.pi, 8, endpoint=False):
+        mem.add(Scan(np.full(720, 2.0), -1.57, INC, (0.0, 0.0, yaw), (0, 0, 0), 0.1, 30.0))
+    assert mem.coverage() == 1.0
+    assert mem.free_distance(-math.pi / 2, math.radians(10)) == pytest.approx(2.0)
+
+
+# ------------------------------------------------------------------ kinematic world
+
+
+@pytest.fixture(scope='module')
+def rooms_geometry():
+    return Geometry.from_world(WORLD)
+
+
+def test_kinematic_mission_582_room1_no_contact(rooms_geometry):
+    mission, controller = default_mission(582)
+    res = run_mission(mission, controller, rooms_geometry, t_max=200.0)
+    assert mission.outcome == 'found' and mission.found_in_room == 'room1'
+    assert res['min_clearance'] > 0.15
+    x, y, _ = res['robot'].pose
+    assert math.hypot(x, y) < 0.3
+
+
+def test_kinematic_room_explored_to_its_far_side(rooms_geometry):
+    geometry = Geometry.from_world(WORLD)
+    geometry.markers = []                              # nothing to read: explore it all
+    mission, controller = default_mission(99, rooms=[ROOMS[0]])
+    goals, details = [], set()
+
+    def record(t, robot, m, cmd):
+        details.add(m.detail)
+        if cmd.goal:
+            goals.append(cmd.goal)
+    res = run_mission(mission, controller, geometry, t_max=300.0, on_step=record)
+    assert mission.outcome == 'not_found'
+    assert any('far side reached' in d for d in details)
+    deepest = min(g[1] for g in goals if g[0] > 5.5)
+    # the far wall is at y = -9.9: stop about far_side_distance before it
+    assert -9.9 + 1.2 < deepest < -9.9 + 2.6
+    assert res['min_clearance'] > 0.15
+
+
+def u_trap():
+    """A cup open toward the start, the goal behind its bottom (a classic APF trap)."""
+    segs = [(3.0, -1.5, 3.0, 1.5), (1.5, 1.5, 3.0, 1.5), (1.5, -1.5, 3.0, -1.5)]
+    g = Geometry(segs)
+    g.polygons = []
+    g.markers = []
+    return g
+
+
+def test_local_minimum_is_escaped_and_the_goal_reached():
+    rooms = [Room('behind', (6.0, 0.0), (1.0, 0.0), max_steps=0)]
+    mission, controller = default_mission(1, rooms=rooms)
+    reached = []
+    run_mission(mission, controller, u_trap(), t_max=300.0,
+                on_step=lambda t, r, m, c: reached.append(t) if m.rooms_visited and not reached else None)
+    assert reached, "the robot stayed trapped"
+    assert mission.minima, "no local minimum was detected in the trap"
+    assert mission.minima[0].escape == 'bracket'
+    assert mission.outcome == 'not_found'            # then home through the trap again
+
+
+# ------------------------------------------------------------------ parameters and id
+
+
+@pytest.mark.parametrize("value, expected", [(8, 8), ("26", 26), (" 582 ", 582), (0, 0),
+                                             (1023, 1023), (8.0, 8)])
+def test_marker_id_accepted(value, expected):
+    assert parse_marker_id(value) == expected
+
+
+@pytest.mark.parametrize("value, why", [("abc", "not an integer"), (-1, "out of range"),
+                                        (5000, "out of range"), (8.5, "not an integer"),
+                                        (True, "expected"), ([8], "expected"),
+                                        ("", "not an integer")])
+def test_marker_id_refused_in_one_line(value, why):
+    with pytest.raises(ParamError) as err:
+        parse_marker_id(value, 'parameter ~marker_id')
+    msg = str(err.value)
+    assert why in msg and '0..1023' in msg and '~marker_id' in msg and '\n' not in msg
+
+
+class Tty(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_marker_id_asked_on_a_terminal_until_valid():
+    out = io.StringIO()
+    got = navnode.resolve_marker_id(lambda n, d=None: '', Tty("abc\n-5\n26\n"), out)
+    assert got == 26
+    text = out.getvalue()
+    assert text.count(navnode.PROMPT) == 3
+    assert "not an integer" in text and "out of range" in text
+
+
+def test_marker_id_unset_without_terminal_or_bad_param_is_an_error():
+    with pytest.raises(ParamError, match="not a terminal"):
+        navnode.resolve_marker_id(lambda n, d=None: '', io.StringIO("8\n"), io.StringIO())
+    with pytest.raises(ParamError, match="~marker_id"):
+        navnode.resolve_marker_id(lambda n, d=None: 'abc', Tty("8\n"), io.StringIO())
+    with pytest.raises(ParamError, match="end of input"):
+        navnode.resolve_marker_id(lambda n, d=None: '', Tty(""), io.StringIO())
+
+
+def test_yaml_defaults_and_report_profile():
+    cfg = navnode.read_params(yaml_store())
+    assert [r.name for r in cfg['mission']['rooms']] == ['room1', 'room2', 'room3']
+    assert cfg['mission']['rooms'][0].goal == (7.8, -2.5)
+    assert cfg['mission']['base'] == (0.0, 0.0)
+    rep = navnode.read_params(yaml_store('report'))
+    g, c, m = rep['gains'], rep['controller'], rep['mission']
+    assert (g['k_a'], g['k_r'], g['k_d']) == (1.6, 0.08, 2.5)
+    assert (c['b'], c['k1'], c['k2']) == (0.1, 0.1, 0.1)
+    assert g['sector'] == pytest.approx(math.pi / 2)
+    assert m['rotate_speed'] == 0.5 and m['explore_step'] == 1.0
+    assert c['max_wheel_accel'] == 0.0
+
+
+@pytest.mark.parametrize("overrides, name", [
+    ({'profile': 'fast'}, '~profile'),
+    ({'k_a': -1.0}, '~k_a'),
+    ({'rooms': []}, '~rooms'),
+    ({'rooms': [{'name': 'a', 'goal': [1, 'x']}]}, '~rooms[0].goal'),
+    ({'rooms': [{'name': 'a', 'goal': [1, 2], 'door': 3}]}, '~rooms[0]'),
+    ({'base': [0]}, '~base'),
+    ({'escape_side_rule': 'left'}, '~escape_side_rule'),
+    ({'random_min': 3.0, 'random_max': 2.0}, '~random_min'),
+])
+def test_bad_parameters_are_one_line_errors(overrides, name):
+    with pytest.raises(ParamError) as err:
+        navnode.read_params(yaml_store(**overrides))
+    assert name in str(err.value) and '\n' not in str(err.value)
+
+
+def test_parse_rooms_defaults():
+    rooms = parse_rooms([{'name': 'r', 'goal': [1, 2]}, {'name': 's', 'goal': [0, 0],
+                                                         'direction': [3, 4], 'max_steps': 2}])
+    assert rooms[0].direction == (0.0, -1.0) and rooms[0].max_steps == 10
+    assert rooms[1].direction == pytest.approx((0.6, 0.8)) and rooms[1].max_steps == 2
+    with pytest.raises(ParamError, match='unique'):
+        parse_rooms([{'name': 'r', 'goal': [1, 2]}, {'name': 'r', 'goal': [0, 0]}])
