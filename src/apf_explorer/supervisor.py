@@ -292,6 +292,12 @@ class Supervisor:
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(5)
+        # `rosbag record` is a wrapper: its C++ recorder may still be closing the bag
+        # (renaming mission.bag.active) after the wrapper has exited
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and (
+                os.path.exists(self.bag + ".active") or not os.path.exists(self.bag)):
+            time.sleep(0.2)
 
     def close(self):
         if self._recorder is not None:
