@@ -60,3 +60,12 @@ def checked(get_param, name, default, kind=float, **limits):
 def positive(get_param, name, default, kind=float):
     """Shorthand for a strictly positive number."""
     return checked(get_param, name, default, kind, minimum=0, allow_equal_min=False)
+
+
+def frame_id(get_param, name, default):
+    """A tf2 frame id parameter: not empty, no leading '/', no spaces."""
+    value = checked(get_param, name, default, str)
+    if not value or value.startswith('/') or value.strip() != value or ' ' in value:
+        raise ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
+                         "leading '/', no spaces)" % (name, value))
+    return value

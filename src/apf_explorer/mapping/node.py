@@ -50,13 +50,6 @@ PROG = 'slam_gmapping'
 PLANAR_TOLERANCE = 0.001    # |laser z . base z| must be 1 within this (as slam_gmapping)
 
 
-def _frame(get_param, name, default):
-    value = params.checked(get_param, name, default, str)
-    if not value or value.startswith('/') or value.strip() != value or ' ' in value:
-        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
-                                "leading '/', no spaces)" % (name, value))
-    return value
-
 
 def read_params(get_param):
     """Read and check every private parameter with ``get_param(name, default)``.
@@ -67,7 +60,7 @@ def read_params(get_param):
     p = {}
     for name, default in (('base_frame', 'robot_footprint'), ('odom_frame', 'odom'),
                           ('map_frame', 'map')):
-        p[name] = _frame(get_param, '~' + name, default)
+        p[name] = params.frame_id(get_param, '~' + name, default)
     if len({p['base_frame'], p['odom_frame'], p['map_frame']}) != 3:
         raise params.ParamError("parameters ~base_frame, ~odom_frame, ~map_frame (%r, %r, %r): "
                                 "expected three different frames"

@@ -63,13 +63,6 @@ PROFILES = ('default', 'report')
 _MISSING = object()
 
 
-def _frame(get_param, name, default):
-    value = params.checked(get_param, name, default, str)
-    if not value or value.startswith('/') or value.strip() != value:
-        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
-                                "leading '/', no spaces)" % (name, value))
-    return value
-
 
 def profiled(get_param, profile):
     """``get_param`` that first looks in ``~profiles/<profile>/`` (profile != default)."""
@@ -99,8 +92,8 @@ def read_params(get_param):
     p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
     p['warn_period'] = pos(g, '~warn_period', 2.0)
     p['max_dt_factor'] = chk(g, '~max_dt_factor', 5.0, float, minimum=1.0)
-    p['odom_frame'] = _frame(g, '~odom_frame', 'odom')
-    p['base_frame'] = _frame(g, '~base_frame', 'robot_footprint')
+    p['odom_frame'] = params.frame_id(g, '~odom_frame', 'odom')
+    p['base_frame'] = params.frame_id(g, '~base_frame', 'robot_footprint')
     p['tf_timeout'] = pos(g, '~tf_timeout', 10.0)
     p['result_file'] = chk(g, '~result_file', '', str).strip()
     p['seed'] = chk(g, '~seed', 0, int, minimum=0)

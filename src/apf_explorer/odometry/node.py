@@ -43,13 +43,6 @@ _INTEGRATOR_KEYS = (
     'cov_imu_yaw_rate', 'twist_var_v', 'twist_var_w')
 
 
-def _frame(get_param, name, default):
-    value = params.checked(get_param, name, default, str)
-    if not value or value.startswith('/') or value.strip() != value:
-        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
-                                "leading '/', no spaces)" % (name, value))
-    return value
-
 
 def read_params(get_param):
     """Read and check every private parameter with ``get_param(name, default)``.
@@ -73,8 +66,8 @@ def read_params(get_param):
     p['initial_y'] = params.checked(get_param, '~initial_y', 0.0)
     p['initial_yaw'] = params.checked(get_param, '~initial_yaw', 0.0,
                                       minimum=-2.0 * math.pi, maximum=2.0 * math.pi)
-    p['odom_frame'] = _frame(get_param, '~odom_frame', 'odom')
-    p['base_frame'] = _frame(get_param, '~base_frame', 'robot_footprint')
+    p['odom_frame'] = params.frame_id(get_param, '~odom_frame', 'odom')
+    p['base_frame'] = params.frame_id(get_param, '~base_frame', 'robot_footprint')
     if p['odom_frame'] == p['base_frame']:
         raise params.ParamError("parameters ~odom_frame and ~base_frame are both %r: they "
                                 "must differ" % p['odom_frame'])

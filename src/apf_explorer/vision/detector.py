@@ -27,6 +27,8 @@ from typing import Optional
 import cv2
 import numpy as np
 
+from apf_explorer.sim.sdf import quaternion_from_matrix  # noqa: F401 (used and re-exported)
+
 DEFAULT_DICTIONARY = "DICT_ARUCO_ORIGINAL"
 
 CORNER_REFINEMENTS = {
@@ -333,29 +335,6 @@ def encode_image(array):
 
 
 # -- rotations ---------------------------------------------------------------------------
-
-def quaternion_from_matrix(rot):
-    """Unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix (w >= 0)."""
-    m = np.asarray(rot, dtype=float)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0:
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    if q[3] < 0:
-        q = -q
-    return tuple(float(v) for v in q)
-
 
 def quaternion_multiply(a, b):
     """Hamilton product a * b of quaternions (x, y, z, w)."""
