@@ -152,17 +152,8 @@ def align_to_start(odom_t, x, y, yaw, gt_t, gt_x, gt_y, gt_yaw):
     return (gx[i] + c * dx - s * dy, gy[i] + s * dx + c * dy, wrap_angle(yaw + rot))
 
 
-@dataclass
-class TrackingError:
+class TrackingError(PoseError):
     """eq. (46) on the point B: components ex, ey [m] and norm, at times t [s]."""
-    t: np.ndarray
-    ex: np.ndarray
-    ey: np.ndarray
-    norm: np.ndarray
-
-    @property
-    def stats(self):
-        return Stats.of(self.norm)
 
 
 def tracking_error(t, ex, ey):
