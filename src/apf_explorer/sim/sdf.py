@@ -32,6 +32,7 @@ import numpy as np
 
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.sim import textures
+from apf_explorer.transforms import quaternion_from_matrix  # noqa: F401 (re-exported)
 
 SUPPORTED_VERSIONS = ("1.4", "1.5", "1.6", "1.7")
 APF_PREFIX = "apf"                  # namespace prefix of this package's custom elements
@@ -228,29 +229,6 @@ def pose_matrix(pose):
     matrix[:3, :3] = rotation_rpy(*pose[3:])
     matrix[:3, 3] = pose[:3]
     return matrix
-
-
-def quaternion_from_matrix(rotation):
-    """(x, y, z, w) unit quaternion of a 3x3 rotation matrix, w >= 0."""
-    m = np.asarray(rotation, dtype=float)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
-    elif m[0, 0] >= m[1, 1] and m[0, 0] >= m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] >= m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    if q[3] < 0.0:
-        q = -q
-    return tuple(float(v) for v in q)
 
 
 def rotation_between(a, b):

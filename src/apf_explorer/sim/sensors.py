@@ -11,15 +11,7 @@ import math
 
 import numpy as np
 
-
-def quat_to_matrix(q):
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+from apf_explorer.transforms import quat_to_matrix, quaternion_multiply
 
 
 class LidarModel:
@@ -154,17 +146,5 @@ class ImuModel:
         if self.yaw_noise_sd > 0:
             yaw_error += self.rng.normal(0.0, self.yaw_noise_sd)
         if yaw_error:
-            q = quat_multiply((0.0, 0.0, math.sin(yaw_error / 2), math.cos(yaw_error / 2)), q)
+            q = quaternion_multiply((0.0, 0.0, math.sin(yaw_error / 2), math.cos(yaw_error / 2)), q)
         return q, gyro, force
-
-
-def quat_multiply(a, b):
-    """Hamilton product a * b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])

@@ -27,7 +27,7 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from apf_explorer.sim.sdf import quaternion_from_matrix  # noqa: F401 (used and re-exported)
+from apf_explorer.transforms import compose, quaternion_from_matrix, quaternion_multiply, rotate  # noqa: F401 (re-exported)
 
 DEFAULT_DICTIONARY = "DICT_ARUCO_ORIGINAL"
 
@@ -332,31 +332,3 @@ def encode_image(array):
     height, width = array.shape[:2]
     return dict(encoding=encoding, width=width, height=height, step=width * channels,
                 is_bigendian=0, data=array.tobytes())
-
-
-# -- rotations ---------------------------------------------------------------------------
-
-def quaternion_multiply(a, b):
-    """Hamilton product a * b of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
-
-
-def rotate(q, v):
-    """Vector ``v`` rotated by the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, _ = quaternion_multiply(quaternion_multiply(q, (v[0], v[1], v[2], 0.0)),
-                                     (-q[0], -q[1], -q[2], q[3]))
-    return (x, y, z)
-
-
-def compose(translation, rotation, position, orientation):
-    """A pose given in frame B expressed in frame A, where (translation, rotation) is the
-    pose of B in A (what tf2 returns for lookup_transform(A, B)): returns (position,
-    orientation) in A. Quaternions (x, y, z, w)."""
-    p = rotate(rotation, position)
-    return ((translation[0] + p[0], translation[1] + p[1], translation[2] + p[2]),
-            quaternion_multiply(rotation, orientation))
