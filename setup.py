@@ -13,6 +13,8 @@ setup(**generate_distutils_setup(
         'apf_explorer.analysis',
         'apf_explorer.testing',
         'apf_explorer.viz',
+        'apf_explorer.faults',
+        'apf_explorer.worlds',
     ],
     package_dir={'': 'src'},
 ))

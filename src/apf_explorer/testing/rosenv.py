@@ -1,16 +1,165 @@
 """A private ROS master and launches for tests, the demo and benchmarks.
 
 Each RosEnv starts its own roscore on a free port bound to 127.0.0.1 (ROS_MASTER_URI,
-ROS_IP), with its own ROS_HOME for logs, so runs in parallel never collide and nothing
-listens on other interfaces. Everything it started is stopped when it ends, also on
-Ctrl-C: processes run in their own process groups and are signalled as groups.
+ROS_IP; ROS_HOSTNAME removed), with its own ROS_HOME for logs, so runs in parallel never
+collide. Everything it started is stopped when it ends, also on Ctrl-C (a second Ctrl-C
+kills what is left at once), SIGTERM and SIGHUP: processes run in their own process
+groups and are signalled as groups, and a last sweep ends any process that still carries
+this environment's ``APF_ROSENV`` id (e.g. one whose roslaunch was killed before it
+could stop its nodes, or a recorder started in its own session by a node).
+
+While it runs, this process's environment points at its master (ROS_MASTER_URI,
+ROS_IP, ROS_HOME, ROS_LOG_DIR, APF_ROSENV, LD_PRELOAD; ROS_HOSTNAME removed) and SIGTERM
+and SIGHUP raise SystemExit; :meth:`RosEnv.stop` puts both back as they were before
+:meth:`RosEnv.start`.
+
+Nothing listens on other interfaces: rospy and the master bind to ROS_IP, but roscpp's
+XML-RPC server (xmlrpcpp: rosout, robot_state_publisher, rosbag's recorder) always binds
+INADDR_ANY, whatever ROS_IP says (ros_comm utilities/xmlrpcpp/src/XmlRpcSocket.cpp). So
+the processes get a tiny LD_PRELOAD library (C source below, built once with the
+system's C compiler, which catkin needs anyway, into ~/.cache/apf_explorer) whose
+``bind()`` turns the wildcard address into the loopback one. Without a compiler it
+warns once and carries on.
 """
+import hashlib
 import os
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import time
+import uuid
+
+#: this process's environment variables that :meth:`RosEnv.start` sets or removes
+_ENV_KEYS = ("ROS_MASTER_URI", "ROS_IP", "ROS_HOME", "ROS_LOG_DIR", "APF_ROSENV",
+             "ROS_HOSTNAME", "LD_PRELOAD")
+#: the signals :meth:`RosEnv.start` turns into SystemExit
+_EXIT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+#: ``bind()`` to the wildcard address (IPv4 or IPv6) becomes ``bind()`` to loopback.
+LOOPBACK_BIND_C = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <netinet/in.h>
+#include <string.h>
+#include <sys/socket.h>
+
+typedef int (*bind_fn)(int, const struct sockaddr *, socklen_t);
+
+int bind(int fd, const struct sockaddr *addr, socklen_t len)
+{
+    static bind_fn real_bind;
+    if (!real_bind)
+        real_bind = (bind_fn)dlsym(RTLD_NEXT, "bind");
+    if (addr && addr->sa_family == AF_INET && len >= (socklen_t)sizeof(struct sockaddr_in)) {
+        struct sockaddr_in in4;
+        memcpy(&in4, addr, sizeof in4);
+        if (in4.sin_addr.s_addr == htonl(INADDR_ANY)) {
+            in4.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+            return real_bind(fd, (const struct sockaddr *)&in4, sizeof in4);
+        }
+    } else if (addr && addr->sa_family == AF_INET6
+               && len >= (socklen_t)sizeof(struct sockaddr_in6)) {
+        struct sockaddr_in6 in6;
+        memcpy(&in6, addr, sizeof in6);
+        if (memcmp(&in6.sin6_addr, &in6addr_any, sizeof in6addr_any) == 0) {
+            in6.sin6_addr = in6addr_loopback;
+            return real_bind(fd, (const struct sockaddr *)&in6, sizeof in6);
+        }
+    }
+    return real_bind(fd, addr, len);
+}
+"""
+_warned = []
+
+
+def loopback_bind_library():
+    """Path of the built LD_PRELOAD library (built on first use), or None if it cannot
+    be built (then one warning on stderr)."""
+    digest = hashlib.sha256(LOOPBACK_BIND_C.encode()).hexdigest()[:12]
+    cache = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
+                         "apf_explorer")
+    lib = os.path.join(cache, "loopback_bind-%s.so" % digest)
+    if os.path.exists(lib):
+        return lib
+    try:
+        os.makedirs(cache, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=cache) as tmp:
+            src = os.path.join(tmp, "loopback_bind.c")
+            with open(src, "w") as fh:
+                fh.write(LOOPBACK_BIND_C)
+            out = os.path.join(tmp, "lib.so")
+            build = subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-o", out, src, "-ldl"],
+                                   capture_output=True, text=True, timeout=120)
+            if build.returncode != 0:
+                raise OSError(build.stderr.strip().splitlines()[-1:] or "cc failed")
+            os.replace(out, lib)
+        return lib
+    except (OSError, subprocess.SubprocessError) as err:
+        if not _warned:
+            _warned.append(err)
+            sys.stderr.write("rosenv: warning: cannot build the loopback-bind library (%s): "
+                             "C++ nodes' XML-RPC servers will listen on all interfaces\n" % err)
+        return None
+
+
+def _stat(pid):
+    """(state, ppid) of ``pid`` from /proc/<pid>/stat; OSError when it is gone."""
+    with open("/proc/%d/stat" % pid) as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return fields[0], int(fields[1])
+
+
+def process_alive(pid):
+    """True while ``pid`` exists and is not a zombie (a gone pid is not alive)."""
+    try:
+        return _stat(pid)[0] != "Z"
+    except (OSError, IndexError, ValueError):
+        return False
+
+
+def descendants(root):
+    """Pids of every process below ``root`` (not ``root`` itself), by their ppid."""
+    children = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                children.setdefault(_stat(int(entry))[1], []).append(int(entry))
+            except (OSError, IndexError, ValueError):
+                continue
+    out, todo = set(), [root]
+    while todo:
+        pid = todo.pop()
+        out.add(pid)
+        todo.extend(children.get(pid, []))
+    return out - {root}
+
+
+def wait_gone(pids, timeout=30.0):
+    """The pids of ``pids`` still alive (not zombies) after waiting up to ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    alive = {p for p in pids if process_alive(p)}
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = {p for p in alive if process_alive(p)}
+    return alive
+
+
+def processes_with_env(name, value):
+    """Pids (not this process) whose initial environment has ``name=value``."""
+    needle = ("%s=%s" % (name, value)).encode()
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open("/proc/%s/environ" % entry, "rb") as fh:
+                if needle in fh.read().split(b"\0"):
+                    pids.append(int(entry))
+        except OSError:             # gone, or not ours
+            continue
+    return pids
 
 
 def free_port():
@@ -27,18 +176,26 @@ class RosEnv:
     initialised afterwards in this process talks to it.
     """
 
-    def __init__(self, log_dir=None, quiet=True):
+    def __init__(self, log_dir=None, quiet=True, loopback_only=True):
         self.port = free_port()
         self.uri = "http://127.0.0.1:%d" % self.port
         self.home = log_dir or tempfile.mkdtemp(prefix="apf_ros_")
         os.makedirs(self.home, exist_ok=True)
         self.quiet = quiet
+        self.id = uuid.uuid4().hex
         self.env = dict(os.environ, ROS_MASTER_URI=self.uri, ROS_IP="127.0.0.1",
                         ROS_HOME=self.home, ROS_LOG_DIR=os.path.join(self.home, "log"),
-                        PYTHONUNBUFFERED="1")
+                        PYTHONUNBUFFERED="1", APF_ROSENV=self.id)
         self.env.pop("ROS_HOSTNAME", None)
+        lib = loopback_bind_library() if loopback_only else None
+        if lib:
+            preload = [p for p in self.env.get("LD_PRELOAD", "").split(":") if p and
+                       "loopback_bind-" not in p]
+            self.env["LD_PRELOAD"] = ":".join(preload + [lib])
         self.procs = []
         self._master = None
+        self._saved_environ = None    # {name: value or None} before start()
+        self._saved_signals = {}      # {signal: handler} replaced by start()
 
     # -- lifecycle ---------------------------------------------------------------------------
     def __enter__(self):
@@ -50,10 +207,23 @@ class RosEnv:
         return False
 
     def start(self, timeout=30.0):
+        """Start the master and point this process at it (undone by :meth:`stop`, also
+        when starting fails)."""
+        try:
+            self._start(timeout)
+        except BaseException:
+            self.stop()
+            raise
+
+    def _start(self, timeout):
+        if self._saved_environ is None:
+            self._saved_environ = {k: os.environ.get(k) for k in _ENV_KEYS}
         self._install_signal_handlers()
         os.environ.update(ROS_MASTER_URI=self.uri, ROS_IP="127.0.0.1", ROS_HOME=self.home,
-                          ROS_LOG_DIR=self.env["ROS_LOG_DIR"])
+                          ROS_LOG_DIR=self.env["ROS_LOG_DIR"], APF_ROSENV=self.id)
         os.environ.pop("ROS_HOSTNAME", None)
+        if "LD_PRELOAD" in self.env:   # what this process starts itself binds to loopback too
+            os.environ["LD_PRELOAD"] = self.env["LD_PRELOAD"]
         self._master = self._spawn(["roscore", "-p", str(self.port)], "roscore.log")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -69,19 +239,34 @@ class RosEnv:
             time.sleep(0.2)
         raise RuntimeError("roscore did not come up on %s within %.0f s" % (self.uri, timeout))
 
-    @staticmethod
-    def _install_signal_handlers():
+    def _install_signal_handlers(self):
         """SIGTERM / SIGHUP end this process through SystemExit, so `with RosEnv()` and
-        try/finally blocks still stop what was started (Ctrl-C does so already)."""
+        try/finally blocks still stop what was started (Ctrl-C does so already); the
+        handlers replaced are kept for :meth:`_restore`."""
         import threading
         if threading.current_thread() is not threading.main_thread():
             return
 
         def _exit(signum, _frame):
             raise SystemExit(128 + signum)
-        for sig in (signal.SIGTERM, signal.SIGHUP):
-            if signal.getsignal(sig) in (signal.SIG_DFL, None):
-                signal.signal(sig, _exit)
+        for sig in _EXIT_SIGNALS:
+            if sig not in self._saved_signals and signal.getsignal(sig) in (signal.SIG_DFL, None):
+                self._saved_signals[sig] = signal.signal(sig, _exit)
+
+    def _restore(self):
+        """This process's environment and signal handlers as before :meth:`start`."""
+        import threading
+        if self._saved_environ is not None:
+            for key, value in self._saved_environ.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+            self._saved_environ = None
+        if self._saved_signals and threading.current_thread() is threading.main_thread():
+            for sig, handler in self._saved_signals.items():
+                signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+            self._saved_signals = {}
 
     def master_online(self):
         import rosgraph
@@ -125,10 +310,64 @@ class RosEnv:
                 continue
         return proc.poll()
 
+    @staticmethod
+    def kill(proc):
+        """SIGKILL the process group at once."""
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            try:
+                proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                pass
+
+    def leftovers(self):
+        """Pids of processes still carrying this environment's id."""
+        return processes_with_env("APF_ROSENV", self.id)
+
+    def sweep(self, grace=3.0):
+        """SIGTERM, then SIGKILL, whatever process still carries this environment's id."""
+        pids = self.leftovers()
+        for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 2.0)):
+            for pid in pids:
+                try:
+                    os.kill(pid, sig)
+                except (ProcessLookupError, PermissionError):
+                    pass
+            deadline = time.monotonic() + wait
+            while pids and time.monotonic() < deadline:
+                time.sleep(0.1)
+                pids = [p for p in pids if process_alive(p)]
+            if not pids:
+                return
+
     def stop(self):
-        for proc in reversed(self.procs):
-            if proc is not self._master:
-                self.terminate(proc)
+        """Stop every launch (SIGINT, so roslaunch stops its nodes), then the master, then
+        sweep. A KeyboardInterrupt or SystemExit meanwhile (a second Ctrl-C, a SIGTERM)
+        kills what is left at once; it is raised again once everything is gone."""
+        pending = None
+        ordered = [p for p in reversed(self.procs) if p is not self._master]
         if self._master is not None:
-            self.terminate(self._master)
-        self.procs = []
+            ordered.append(self._master)
+        for proc in ordered:
+            try:
+                if pending is None:
+                    self.terminate(proc)
+                else:
+                    self.kill(proc)
+            except (KeyboardInterrupt, SystemExit) as exc:
+                pending = exc
+                self.kill(proc)
+        try:
+            self.sweep(grace=0.5 if pending is not None else 3.0)
+        except (KeyboardInterrupt, SystemExit) as exc:
+            pending = pending or exc
+            self.sweep(grace=0.0)
+        finally:
+            self.procs = []
+            self._master = None
+            self._restore()
+        if pending is not None:
+            raise pending
