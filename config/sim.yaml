@@ -1,6 +1,14 @@
 # Simulator node (~params of /sim), standing in for Gazebo and its plugins.
 physics_dt: 0.001          # [s] physics step (Gazebo's 1 ms)
-clock_rate: 400.0          # [Hz sim] /clock publication; the 200 and 100 Hz loops wake on it
+clock_rate: 200.0          # [Hz sim] /clock publication: the rate of the fastest loop that
+                           # wakes on it (odometry 200 Hz; planner and controller 100 Hz on
+                           # every 2nd tick). Every rospy node deserialises every tick, so
+                           # faster costs CPU in all of them (400 Hz: ~0.05 CPU s per sim s
+                           # more, bench/rtf) and buys nothing
+synchronous_publishing: true  # send clock, sensors and ground truth from the simulator's loop
+                           # (rospy queue_size None) instead of one hand-over thread per
+                           # subscriber (about half the simulator's CPU, bench/rtf); false:
+                           # rospy's queued publishers (a stalled subscriber never blocks)
 real_time_factor: 1.0      # pacing: 1 real time, 0 as fast as possible, 2 twice as fast
 gui: false                 # PyBullet window (needs a display)
 seed: 0                    # noise seed (lidar, imu)
@@ -51,8 +59,15 @@ camera_height: 480         # [px]
 camera_hfov: 1.047         # [rad]
 camera_near: 0.1           # [m]
 camera_far: 20.0           # [m]
-camera_process: true       # render in a second process (uses the other core; frames are
-                           # stamped with the time of their pose); false: in the sim's loop
+camera_renderer: raycast   # raycast: numpy, one planar ray per image column (sim/raycam.py,
+                           # ~5 ms a frame, the same image as PyBullet's but for cylinders;
+                           # the sim falls back to pybullet, with a log line, for a world
+                           # of other shapes) | pybullet: TinyRenderer (~55 ms a frame)
+camera_process: false      # true: render in a second process (the other core) while the
+                           # simulation runs on; false: in the simulator's loop at the tick
+camera_latency: 0.005      # [s sim] with camera_process: the simulation runs on at most this
+                           # long after a frame's stamp before it waits for the frame (the
+                           # frame is published then, stamped with the time of its pose)
 
 # True robot geometry, to reproduce systematic odometry errors on purpose (report ch. 4,
 # UMBmark). 0 = nominal (the URDF's: separation 0.4 m, radii 0.1 m). The odometry keeps

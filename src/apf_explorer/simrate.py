@@ -7,8 +7,14 @@ simulator runs as fast as it can, publishes fewer messages than its rate. A
 t = 0: a 200 Hz loop runs at t = 0.005 k exactly), so the caller runs one cycle per
 tick with that tick's stamp and catches up after a stall. Beyond ``max_catch_up``
 seconds of backlog it skips to the present and counts the skipped ticks.
+
+`synchronous_publisher` makes the rospy publisher that high-rate loops want: rospy's
+queued publisher (any queue_size) hands every message to one thread per subscriber,
+a thread switch and two interpreter-lock transfers per message and subscriber, which
+costs more CPU than serialising and sending it.
 """
 import math
+import warnings
 
 import rospy
 
@@ -61,3 +67,15 @@ class SimTicker:
             first = last_due - self.max_ticks + 1
         self._next = last_due + 1
         return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
+
+
+def synchronous_publisher(name, data_class, **kwargs):
+    """``rospy.Publisher`` without a queue: ``publish`` serialises once and writes to
+    each subscriber's socket from the calling thread (rospy's queue_size=None mode; its
+    warning about the missing queue_size is silenced). Small messages at a few hundred
+    hertz: a subscriber's socket buffer holds seconds of them, so a slow reader does
+    not block the publisher; a stalled one would, once its buffer is full."""
+    kwargs.pop("queue_size", None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SyntaxWarning)
+        return rospy.Publisher(name, data_class, queue_size=None, **kwargs)

@@ -26,7 +26,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Empty
 
 from apf_explorer.mapping import mapfile
-from apf_explorer.mapping.grid import compare_with_truth, rasterize_footprints
+from apf_explorer.mapping.grid import LIDAR_HEIGHT, compare_with_truth, rasterize_footprints
 from apf_explorer.sim.sdf import footprints_2d, load_world
 from apf_explorer.testing.probe import TopicLog, WheelCommander, wait_sim, wait_until
 
@@ -34,7 +34,6 @@ PKG = os.path.join(os.path.dirname(__file__), "..", "..")
 WORLD = os.path.join(PKG, "worlds", "rooms.world")
 OCCUPIED_PRECISION = 0.95
 AGREEMENT = 0.97
-LIDAR_HEIGHT = 0.2      # [m] the hokuyo above the ground
 
 
 def known(msg):

@@ -362,6 +362,9 @@ class _Recorder(object):
         self.sent = []
 
     def publish(self, msg):
+        if hasattr(msg, 'transforms'):                 # tf2_msgs/TFMessage on /tf
+            self.sendTransform(msg.transforms)
+            return
         p = msg.pose.pose
         self.sent.append((msg.header.stamp.to_sec(), p.position.x, p.position.y,
                           yaw_from_quaternion(p.orientation.x, p.orientation.y,
@@ -379,24 +382,22 @@ class _Recorder(object):
 def fake_ros(monkeypatch):
     rospy = node.rospy
     clock = {'t': rospy.Time(0)}
-    pubs, tfs = [], []
+    pubs = []
 
-    def publisher(*a, **k):
-        pubs.append(_Recorder())
-        return pubs[-1]
+    def publisher(name, *a, **k):
+        pubs.append((name, _Recorder()))
+        return pubs[-1][1]
 
-    def broadcaster(*a, **k):
-        tfs.append(_Recorder())
-        return tfs[-1]
     monkeypatch.setattr(rospy, 'Publisher', publisher)
     monkeypatch.setattr(rospy, 'Subscriber', lambda *a, **k: object())
-    monkeypatch.setattr(node.tf2_ros, 'TransformBroadcaster', broadcaster)
     monkeypatch.setattr(rospy.Time, 'now', staticmethod(lambda: clock['t']))
 
     class Fake(object):
         def make(self, **values):
             self.node = node.OdometryNode(getter({'~' + k: v for k, v in values.items()}))
-            self.odom, self.tf = pubs[-1].sent, tfs[-1].sent
+            sent = {name: rec.sent for name, rec in pubs}
+            self.odom = sent['odom']
+            self.tf = sent['/tf']
             return self.node
 
         def at(self, t):

@@ -40,6 +40,10 @@ import math
 
 import numpy as np
 
+#: [m] height of the hokuyo above the ground (URDF): a planar scan sees the obstacles
+#: whose footprint spans it, which is what a map is compared with
+LIDAR_HEIGHT = 0.2
+
 UNKNOWN, FREE, OCCUPIED = -1, 0, 100
 
 

@@ -109,18 +109,31 @@ class LikelihoodField:
     """
 
     def __init__(self, occupied, origin_x, origin_y, resolution, mean_x=None, mean_y=None,
-                 max_dist=1.0, dir_x=None, dir_y=None):
+                 max_dist=1.0, dir_x=None, dir_y=None, sums=None, labels=None):
         occupied = np.asarray(occupied, bool)
         self.resolution = float(resolution)
         self.origin_x, self.origin_y = float(origin_x), float(origin_y)
         self.max_dist = float(max_dist)
         self.height, self.width = occupied.shape
         self.occupied = occupied
+        self._sums = None
         flat = np.flatnonzero(occupied)
         self.occupied_cells = len(flat)
         if not len(flat):
             return
         self.cell_i, self.cell_j = np.divmod(flat, self.width)
+        if sums is not None:
+            # the grid's per-cell sums (sum_x, sum_y, sum_ux, sum_uy, hits): means only
+            # where they are read (the occupied cells, and the normals' neighbourhoods),
+            # not divided out over the whole region for every scan
+            self._sums = tuple(np.asarray(a) for a in sums)
+            sx, sy, sux, suy, hits = (a[self.cell_i, self.cell_j] for a in self._sums)
+            self.point_x, self.point_y = sx / hits, sy / hits
+            self.point_ux, self.point_uy = sux / hits, suy / hits
+            self.has_directions = True
+            self.labels = (_nearest_labels(occupied).ravel() if labels is None
+                           else labels)
+            return
         if mean_x is None or mean_y is None:
             self.mean_x = self.origin_x + (np.arange(self.width) + 0.5)[None, :] \
                 * self.resolution + np.zeros(occupied.shape)
@@ -134,20 +147,37 @@ class LikelihoodField:
         if self.has_directions:                       # mean incoming beam direction
             self.point_ux = np.asarray(dir_x).ravel()[flat]
             self.point_uy = np.asarray(dir_y).ravel()[flat]
-        self.labels = _nearest_labels(occupied).ravel()
+        self.labels = _nearest_labels(occupied).ravel() if labels is None else labels
+
+    def _means_at(self, ci, cj):
+        """Mean hit points (x, y) of the cells (ci, cj) (NaN for cells never hit when
+        built from sums)."""
+        if self._sums is None:
+            return self.mean_x[ci, cj], self.mean_y[ci, cj]
+        sx, sy, _, _, hits = self._sums
+        with np.errstate(invalid="ignore", divide="ignore"):
+            h = hits[ci, cj]
+            return sx[ci, cj] / h, sy[ci, cj] / h
 
     @property
     def empty(self):
         return self.occupied_cells == 0
 
     def _label(self, x, y):
-        """(index of the nearest occupied cell, inside-the-map mask) for points (x, y)."""
+        """(index of the nearest occupied cell, inside-the-map mask) for points (x, y);
+        the index of a point off the map is meaningless (callers mask it)."""
+        # the cells of floor((x - origin) / resolution), in fewer passes over the arrays
+        # than clipping both axes (this runs for every point of every candidate pose):
+        # one unsigned comparison per axis (negative cells wrap to huge numbers)
         j = np.floor((np.asarray(x, dtype=np.float64) - self.origin_x) / self.resolution)
         i = np.floor((np.asarray(y, dtype=np.float64) - self.origin_y) / self.resolution)
-        inside = (j >= 0) & (j < self.width) & (i >= 0) & (i < self.height)
-        flat = (np.clip(i, 0, self.height - 1).astype(np.intp) * self.width
-                + np.clip(j, 0, self.width - 1).astype(np.intp))
-        return self.labels[flat], inside
+        j = j.astype(np.intp)
+        i = i.astype(np.intp)
+        inside = j.view(np.uintp) < self.width
+        inside &= i.view(np.uintp) < self.height
+        i *= self.width
+        i += j
+        return np.take(self.labels, i, mode="clip"), inside
 
     def nearest(self, x, y):
         """(nx, ny, inside): the mean point of the occupied cell nearest to each point."""
@@ -204,8 +234,9 @@ class LikelihoodField:
         valid = (ci >= 0) & (ci < self.height) & (cj >= 0) & (cj < self.width)
         ci, cj = np.clip(ci, 0, self.height - 1), np.clip(cj, 0, self.width - 1)
         w = (self.occupied[ci, cj] & valid).reshape(len(x), -1).astype(np.float64)
-        px = np.where(w > 0, self.mean_x[ci, cj].reshape(len(x), -1), 0.0)
-        py = np.where(w > 0, self.mean_y[ci, cj].reshape(len(x), -1), 0.0)
+        mean_x, mean_y = self._means_at(ci, cj)
+        px = np.where(w > 0, mean_x.reshape(len(x), -1), 0.0)
+        py = np.where(w > 0, mean_y.reshape(len(x), -1), 0.0)
         n = w.sum(axis=1)
         safe = np.maximum(n, 1.0)
         mx, my = (w * px).sum(axis=1) / safe, (w * py).sum(axis=1) / safe
@@ -521,6 +552,7 @@ class Mapper:
     def reset(self):
         """Back to the start: empty map, identity correction, nothing accumulated."""
         self.grid.reset()
+        self._field_cache = None       # (grid layout, region, occupied, labels)
         self.correction = (0.0, 0.0, 0.0)
         self.last_odom = None          # odometry pose of the previous scan
         self.last_processed_time = None
@@ -534,10 +566,22 @@ class Mapper:
         """The map pose the current correction gives for an odometry pose."""
         return compose(self.correction, odom_pose)
 
-    def field_around(self, pose):
-        """LikelihoodField of the grid's occupied cells within reach of ``pose``."""
+    def field_around(self, pose, extent=None):
+        """LikelihoodField of the grid's occupied cells within reach of ``pose``.
+
+        extent [m]: how far from the pose the scan's end points lie (default: maxUrange);
+        the field covers that plus the correction margin and the distance cap, so every
+        point of every candidate pose reads what a field of the whole map would give.
+        The nearest-cell labels (a distance transform) are kept while the occupied cells
+        of a region containing this one do not change (a turn on the spot, a stop); the
+        mean hit points are always read afresh.
+        """
         g = self.grid
-        reach = self.max_urange + self.field_margin + self.field_max_dist
+        if extent is None:
+            extent = self.max_urange
+        # whole metres, so that the next scans' regions often fit in this one
+        reach = math.ceil(min(extent, self.max_urange) + self.field_margin
+                          + self.field_max_dist + 2 * g.resolution)
         j0, i0 = g.cell_of(pose[0] - reach, pose[1] - reach)
         j1, i1 = g.cell_of(pose[0] + reach, pose[1] + reach)
         j0, i0 = max(int(j0), 0), max(int(i0), 0)
@@ -545,15 +589,25 @@ class Mapper:
         if j1 <= j0 or i1 <= i0:
             return LikelihoodField(np.zeros((1, 1), bool), g.origin_x, g.origin_y, g.resolution,
                                    max_dist=self.field_max_dist)
+        layout = (g.origin_x, g.origin_y, g.width, g.height)    # changes when the map grows
+        cache = self._field_cache
+        if (cache is not None and cache[0] == layout and cache[1][0] <= i0 and cache[1][1] >= i1
+                and cache[1][2] <= j0 and cache[1][3] >= j1):
+            i0, i1, j0, j1 = cache[1]
         sl = (slice(i0, i1), slice(j0, j1))
         hits, visits = g.hits[sl], g.visits[sl]
         occupied = (visits > 0) & (hits > g.occ_thresh * visits)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mx, my = g.sum_x[sl] / hits, g.sum_y[sl] / hits
-            ux, uy = g.sum_ux[sl] / hits, g.sum_uy[sl] / hits
-        return LikelihoodField(occupied, g.origin_x + j0 * g.resolution,
-                               g.origin_y + i0 * g.resolution, g.resolution, mx, my,
-                               max_dist=self.field_max_dist, dir_x=ux, dir_y=uy)
+        labels = None
+        if cache is not None and cache[0] == layout and cache[1] == (i0, i1, j0, j1) \
+                and np.array_equal(cache[2], occupied):
+            labels = cache[3]
+        field = LikelihoodField(occupied, g.origin_x + j0 * g.resolution,
+                                g.origin_y + i0 * g.resolution, g.resolution,
+                                max_dist=self.field_max_dist, labels=labels,
+                                sums=(g.sum_x[sl], g.sum_y[sl], g.sum_ux[sl], g.sum_uy[sl], hits))
+        if not field.empty:
+            self._field_cache = (layout, (i0, i1, j0, j1), occupied, field.labels)
+        return field
 
     def add_scan(self, stamp, odom_pose, ranges, range_min, range_max, beam_origin, beam_dirs):
         """Feed one scan. stamp [s]; odom_pose (x, y, theta) of the base in the odom frame;
@@ -588,7 +642,8 @@ class Mapper:
                 sel &= keep
             points = np.asarray(beam_origin, dtype=np.float64)[None, :] \
                 + dirs[sel] * length[sel][:, None]
-            field = self.field_around(pose)
+            field = self.field_around(pose, float(np.sqrt((points * points).sum(axis=1)).max())
+                                      if len(points) else 0.0)
             result = self.matcher.match(field, pose, points, dirs[sel])
             if result.accepted:
                 pose = result.pose

@@ -13,21 +13,25 @@ Topics (relative names; the launch file runs the node in the root namespace):
   ``imu`` (sensor_msgs/Imu, only its orientation is used);
 - publishes ``odom`` (nav_msgs/Odometry; REP 105: pose in ``~odom_frame``, twist in
   ``~base_frame``) and the tf ``~odom_frame -> ~base_frame``, same stamp, every cycle.
+- fault injection (apf_explorer.faults, off unless its fault_injector runs): subscribes
+  ``faults/schedule`` (std_msgs/String, latched JSON); during its ``odom_loss`` windows
+  (simulated time) the node integrates as usual but publishes neither odom nor the tf.
 """
 import math
 import os
 import threading
 
 import rospy
-import tf2_ros
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Float32MultiArray
+from std_msgs.msg import Float32MultiArray, String
+from tf2_msgs.msg import TFMessage
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
-from apf_explorer.simrate import SimTicker, TimeJumpedBack
+from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
+from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
 from apf_explorer.odometry.integrator import (YAW_SOURCES, OdometryIntegrator,
                                               yaw_from_quaternion)
 from apf_explorer.odometry.umbmark import (CALIBRATION_KEYS, FACTOR_MAX, FACTOR_MIN,
@@ -145,11 +149,19 @@ class OdometryNode(object):
         self._tf.child_frame_id = cfg['base_frame']
         self._tf_list = [self._tf]
 
-        self._odom_pub = rospy.Publisher('odom', Odometry, queue_size=10)
-        self._tf_broadcaster = tf2_ros.TransformBroadcaster()
+        # Sent from the loop's thread (simrate.synchronous_publisher): rospy's queued
+        # publishers hand each message to a thread per subscriber, which at 200 Hz cost
+        # more CPU than the rest of the node. /tf is tf2's global topic, as
+        # tf2_ros.TransformBroadcaster publishes it (this is that, unqueued).
+        self._odom_pub = synchronous_publisher('odom', Odometry)
+        self._tf_pub = synchronous_publisher('/tf', TFMessage)
+        self._tf_msg = TFMessage(transforms=self._tf_list)
         self._wheels_sub = rospy.Subscriber('diff_wheels/vel', Float32MultiArray,
                                             self._on_wheels, queue_size=10,
                                             tcp_nodelay=True)
+        self._odom_loss = ()         # odom_loss windows of the fault schedule, if any
+        self._faults_sub = rospy.Subscriber('faults/schedule', String, self._on_faults,
+                                            queue_size=1)
         self._imu_sub = None
         if self.use_imu:
             self._imu_sub = rospy.Subscriber('imu', Imu, self._on_imu, queue_size=10,
@@ -189,6 +201,12 @@ class OdometryNode(object):
             self._imu_stamp = now
             if self._imu_first_yaw is None:
                 self._imu_first_yaw = yaw
+
+    def _on_faults(self, msg):
+        try:
+            self._odom_loss = tuple(Schedule.from_json(msg.data).of(ODOMETRY_KINDS))
+        except ScheduleError as err:
+            rospy.logerr("odometry: ignoring the fault schedule: %s" % err)
 
     # -- loop ----------------------------------------------------------------------
     def reset(self, reason):
@@ -249,6 +267,8 @@ class OdometryNode(object):
             integ.hold()
         else:
             integ.step(wheels[0], wheels[1], dt, imu_yaw if self.use_imu else None)
+        if self._odom_loss and any(f.active(now.to_sec()) for f in self._odom_loss):
+            return True          # a fault window: the output is lost, not the state
         self.publish(now)
         return True
 
@@ -276,7 +296,7 @@ class OdometryNode(object):
         tf.transform.rotation.z = qz
         tf.transform.rotation.w = qw
         self._odom_pub.publish(odom)
-        self._tf_broadcaster.sendTransform(self._tf_list)
+        self._tf_pub.publish(self._tf_msg)
 
     def spin(self):
         """Run the periodic loop until shutdown; survive simulated time jumping back.

@@ -40,4 +40,5 @@ class SimConfig:
     camera_hfov: float = 1.047         # [rad]
     camera_near: float = 0.1           # [m]
     camera_far: float = 20.0           # [m]
+    camera_renderer: str = "raycast"   # raycast (sim/raycam.py; PyBullet for other worlds) | pybullet
     contact_check_period: int = 10     # [steps] between contact checks

@@ -4,7 +4,6 @@
 and publishes what it reads; benchmarks and tests may drive it directly.
 Time is an integer count of physics steps, so rates derived from it do not drift.
 """
-import math
 
 import numpy as np
 import pybullet as pb
@@ -13,7 +12,8 @@ from apf_explorer.sim.config import SimConfig  # noqa: F401 (re-exported)
 from apf_explorer.sim.pid import WheelPID
 from apf_explorer.sim.robot import PyBulletRobot
 from apf_explorer.sim.sensors import CameraModel, ImuModel, LidarModel
-from apf_explorer.sim import raycast2d, world as world_builder
+from apf_explorer.sim import raycam, raycast2d, world as world_builder
+from apf_explorer.sim.renderer import PyBulletCamera
 
 GRAVITY = 9.81  # [m/s^2]
 
@@ -47,15 +47,23 @@ class Simulation:
                             config.imu_yaw_drift_rate, seed=config.seed + 1)
         self.camera = CameraModel(config.camera_width, config.camera_height,
                                   config.camera_hfov, config.camera_near, config.camera_far)
-        self._projection = pb.computeProjectionMatrixFOV(
-            math.degrees(self.camera.vfov), self.camera.width / self.camera.height,
-            self.camera.near, self.camera.far)
+        # camera renderer: raycam where it can draw the world, else PyBullet's TinyRenderer
+        self.camera_renderer, self.camera_fallback = "pybullet", None
+        if config.camera_renderer == "raycast":
+            self.camera_fallback = raycam.unsupported(world)
+            if self.camera_fallback is None:
+                self.camera_renderer = "raycast"
+        self._drawer = None              # made on the first render(): a node rendering in
+                                         # a second process (camera_process) never needs it
         self.raycaster = None
         if config.lidar_backend == "analytic" and raycast2d.supports(world):
             self.raycaster = raycast2d.PlanarRaycaster(world)
         self.steps = 0
+        self._dt, self._client = config.physics_dt, self.client   # read every step
+        self._contact_period = config.contact_check_period
+        self.faults = None               # sim.faults.SimFaults while a fault schedule is set
         self.command = np.zeros(2)
-        self.torques = np.zeros(2)
+        self.torques = (0.0, 0.0)        # [N m] of the last step (left, right)
         self.wheel_pos, self.wheel_vel = [0.0, 0.0], [0.0, 0.0]
         self.contacts = 0
         self._touching = set()
@@ -81,12 +89,17 @@ class Simulation:
 
     def step(self):
         """One physics step: PID torques from the last wheel state, then integrate."""
-        self.torques = self.pid.torque(self.command, self.wheel_vel, self.cfg.physics_dt)
+        if self.faults is not None:
+            self.faults.before_step(self)
+        cmd, vel = self.command, self.wheel_vel
+        # plain floats: numpy on arrays of two costs more than the arithmetic (1 kHz)
+        self.torques = self.pid.torque_pair(float(cmd[0]), float(cmd[1]), vel[0], vel[1],
+                                            self._dt)
         self.robot.apply_torques(self.torques)
-        pb.stepSimulation(physicsClientId=self.client)
+        pb.stepSimulation(physicsClientId=self._client)
         self.steps += 1
         self.wheel_pos, self.wheel_vel = self.robot.wheel_states()
-        if self.steps % self.cfg.contact_check_period == 0:
+        if self.steps % self._contact_period == 0:
             self._update_contacts()
 
     def _update_contacts(self):
@@ -116,7 +129,10 @@ class Simulation:
     def imu_reading(self):
         """(orientation xyzw, angular velocity body, specific force body) of the imu link."""
         pos, quat, lin, ang = self.robot.link_state("imu", velocity=True)
-        return self.imu.reading(self.time, quat, lin, ang)
+        q, gyro, force = self.imu.reading(self.time, quat, lin, ang)
+        if self.faults is not None:
+            q, gyro = self.faults.imu(self.time, q, gyro)
+        return q, gyro, force
 
     def camera_pose(self):
         """(eye, target, up) of the camera link for the view matrix."""
@@ -124,16 +140,13 @@ class Simulation:
         return self.camera.view_target_up(pos, quat)
 
     def render(self):
-        """(rgb HxWx3 uint8, depth HxW float32 [m]) from the camera link, in this process."""
-        eye, target, up = self.camera_pose()
-        view = pb.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
-        _, _, rgba, zbuf, _ = pb.getCameraImage(
-            self.camera.width, self.camera.height, view, self._projection,
-            renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.client)
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.camera.height, self.camera.width, 4)
-        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(self.camera.height, self.camera.width)
-        return np.ascontiguousarray(rgba[:, :, :3]), self.camera.linear_depth(zbuf)
+        """(rgb HxWx3 uint8, depth HxW float32 [m], NaN where nothing is drawn) from the
+        camera link, in this process, with ``camera_renderer`` (raycast or pybullet)."""
+        if self._drawer is None:
+            self._drawer = (raycam.RayCamera(self.world, self.camera)
+                            if self.camera_renderer == "raycast"
+                            else PyBulletCamera(self.client, self.camera))
+        return self._drawer.render_view(*self.camera_pose())
 
     def reset(self):
         """Back to the spawn pose at time 0 (as Gazebo's reset_simulation)."""

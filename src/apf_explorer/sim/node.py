@@ -10,6 +10,9 @@ Publishes (names relative, resolved in the root namespace by launch/sim.launch):
 Subscribes: left_wheel_velocity_controller/command, right_wheel_velocity_controller/command
   (std_msgs/Float64, rad/s).
 Services: gazebo/reset_simulation, gazebo/pause_physics, gazebo/unpause_physics (std_srvs/Empty).
+Fault injection (off unless apf_explorer.faults' fault_injector runs): subscribes
+  faults/schedule (std_msgs/String, latched JSON) and applies its scan_loss, lidar_noise,
+  imu_drift and wheel_slip windows in simulated time (sim/faults.py).
 
 Parameters (private, defaults in config/sim.yaml and config/controllers.yaml): see
 SimNode.PARAMS below; each is checked at start and a bad one is a one-line error.
@@ -26,16 +29,19 @@ from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, LaserScan
-from std_msgs.msg import ColorRGBA, Float32MultiArray, Float64, Header, UInt32
+from std_msgs.msg import ColorRGBA, Float32MultiArray, Float64, Header, String, UInt32
 from std_srvs.srv import Empty, EmptyResponse
 from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.sim import sdf
+from apf_explorer.faults.schedule import Schedule, ScheduleError
+from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
+from apf_explorer.simrate import synchronous_publisher
 
 
 class Periodic:
@@ -72,8 +78,8 @@ class SimNode:
         self.xacro_path = P.checked(get, "~robot_xacro", os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"), str)
         self.gui = P.checked(get, "~gui", False, bool)
         self.rtf_target = P.checked(get, "~real_time_factor", 1.0, float, minimum=0.0)
-        self.world_frame = P.checked(get, "~world_frame", "map", str)
-        self.base_frame = P.checked(get, "~base_frame", "robot_footprint", str)
+        self.world_frame = P.frame_id(get, "~world_frame", "map")
+        self.base_frame = P.frame_id(get, "~base_frame", "robot_footprint")
         pid = "~wheel_pid/"
         cfg = SimConfig(
             physics_dt=P.checked(get, "~physics_dt", 0.001, float, minimum=1e-4, maximum=0.01),
@@ -106,6 +112,8 @@ class SimNode:
             camera_hfov=P.checked(get, "~camera_hfov", 1.047, minimum=0.01, maximum=3.0),
             camera_near=P.positive(get, "~camera_near", 0.1),
             camera_far=P.positive(get, "~camera_far", 20.0),
+            camera_renderer=P.checked(get, "~camera_renderer", "raycast", str,
+                                      choices=("raycast", "pybullet")),
         )
         if cfg.lidar_angle_max <= cfg.lidar_angle_min:
             raise P.ParamError("parameters lidar_angle_min/max: expected angle_min < angle_max")
@@ -113,8 +121,10 @@ class SimNode:
             raise P.ParamError("parameters lidar_range_min/max: expected range_min < range_max")
         if cfg.camera_far <= cfg.camera_near:
             raise P.ParamError("parameters camera_near/far: expected near < far")
+        camera_process = P.checked(get, "~camera_process", False, bool)
+        self.camera_latency = P.checked(get, "~camera_latency", 0.005, float, minimum=0.0)
         rates = {n: _rate(get, "~" + n, d) for n, d in (
-            ("clock_rate", 400.0), ("encoder_rate", 200.0), ("joint_states_rate", 50.0),
+            ("clock_rate", 200.0), ("encoder_rate", 200.0), ("joint_states_rate", 50.0),
             ("ground_truth_rate", 100.0), ("imu_rate", 150.0), ("scan_rate", 40.0),
             ("camera_rate", 10.0), ("contacts_rate", 10.0))}
         geometry = {}
@@ -135,10 +145,16 @@ class SimNode:
         self.sim = Simulation(cfg, world, urdf, gui=self.gui)
         self.world = world
         self.cfg = cfg
+        if self.sim.camera_fallback is not None:
+            rospy.loginfo("sim: camera_renderer raycast cannot draw this world (%s): the camera "
+                          "uses PyBullet's renderer" % self.sim.camera_fallback)
         self.renderer = None
-        if P.checked(get, "~camera_process", True, bool):
+        if camera_process:
             from apf_explorer.sim.renderer import RenderProcess
-            self.renderer = RenderProcess(self.world_path, None, self.sim.camera)
+            self.renderer = RenderProcess(self.world_path, None, self.sim.camera,
+                                          self.sim.camera_renderer)
+        self._frame_deadline = 0.0       # [s sim] publish the frame in flight by then
+        self._frame_stats = [0, 0.0, 0.0]   # frames, sum and max of (publication - stamp) [s sim]
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
         lock_topics = P.checked(get, "~lockstep_topics", [], list)
         if not all(isinstance(x, str) and x for x in lock_topics):
@@ -148,6 +164,7 @@ class SimNode:
                                  slack=P.positive(get, "~lockstep_slack", 0.02),
                                  timeout=P.positive(get, "~lockstep_timeout", 2.0))
         self.timers["rtf"] = Periodic(1.0)
+        self.synchronous = P.checked(get, "~synchronous_publishing", True, bool)
         self._lock = threading.Lock()
         self._requests = []              # ("reset"|"pause"|"unpause", threading.Event)
         self._paused = False
@@ -185,17 +202,22 @@ class SimNode:
 
     def _setup_ros(self):
         pub = rospy.Publisher
-        self.p_clock = pub("clock", Clock, queue_size=10)
-        self.p_enc = pub("diff_wheels/vel", Float32MultiArray, queue_size=10)
-        self.p_js = pub("joint_states", JointState, queue_size=10)
-        self.p_scan = pub("scan", LaserScan, queue_size=5)
-        self.p_imu = pub("imu", Imu, queue_size=10)
+        # The small high-rate topics are sent from this thread (queue_size None): rospy's
+        # queued publisher hands every message to a thread per subscriber, and those
+        # hand-overs cost more CPU than the sends (400 /clock ticks x 9 subscribers a
+        # simulated second). A subscriber's socket buffer holds seconds of these.
+        fast = synchronous_publisher if self.synchronous else pub
+        self.p_clock = fast("clock", Clock, queue_size=10)
+        self.p_enc = fast("diff_wheels/vel", Float32MultiArray, queue_size=10)
+        self.p_js = fast("joint_states", JointState, queue_size=10)
+        self.p_scan = fast("scan", LaserScan, queue_size=5)
+        self.p_imu = fast("imu", Imu, queue_size=10)
         self.p_rgb = pub("camera/rgb/image_raw", Image, queue_size=2)
         self.p_info = pub("camera/rgb/camera_info", CameraInfo, queue_size=2)
         self.p_depth = pub("camera/depth/image_raw", Image, queue_size=2)
-        self.p_gt = pub("ground_truth/odom", Odometry, queue_size=10)
-        self.p_contacts = pub("sim/contacts", UInt32, queue_size=2)
-        self.p_rtf = pub("sim/real_time_factor", Float64, queue_size=2)
+        self.p_gt = fast("ground_truth/odom", Odometry, queue_size=10)
+        self.p_contacts = fast("sim/contacts", UInt32, queue_size=2)
+        self.p_rtf = fast("sim/real_time_factor", Float64, queue_size=2)
         self.p_markers = pub("sim/world_markers", MarkerArray, queue_size=1, latch=True)
         rospy.Subscriber("left_wheel_velocity_controller/command", Float64,
                          self._command_cb, callback_args=0, queue_size=1)
@@ -205,6 +227,7 @@ class SimNode:
         rospy.Service("gazebo/pause_physics", Empty, lambda _: self._request("pause"))
         rospy.Service("gazebo/unpause_physics", Empty, lambda _: self._request("unpause"))
         self.p_markers.publish(self._world_markers())
+        rospy.Subscriber("faults/schedule", String, self._faults_cb, queue_size=1)
         for topic in self.lockstep.topics:
             rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb, callback_args=topic,
                              queue_size=1)
@@ -214,6 +237,18 @@ class SimNode:
             self.lockstep.update(topic, header_stamp(msg._buff))
         except struct.error:
             rospy.logwarn_throttle(10.0, "sim: lockstep topic %s has no header" % topic)
+
+    def _faults_cb(self, msg):
+        """A fault schedule: its simulator windows apply from the main loop's next step."""
+        try:
+            faults = sim_faults.SimFaults(Schedule.from_json(msg.data), self.cfg.lidar_noise_sd,
+                                          self.cfg.wheel_friction)
+        except ScheduleError as err:
+            rospy.logerr("sim: ignoring the fault schedule: %s" % err)
+            return
+        with self._lock:
+            self._faults_pending = faults
+            self._requests.append(("faults", threading.Event()))
 
     def _command_cb(self, msg, wheel):
         if not math.isfinite(msg.data):
@@ -276,7 +311,7 @@ class SimNode:
             (m.linear_acceleration.x, m.linear_acceleration.y,
              m.linear_acceleration.z) = force
             self.p_imu.publish(m)
-        if tm["scan"].due(t):
+        if tm["scan"].due(t) and (s.faults is None or not s.faults.scan_lost(t)):
             self.m_scan.header.stamp = stamp
             self.m_scan.ranges = s.scan()
             self.p_scan.publish(self.m_scan)
@@ -291,6 +326,8 @@ class SimNode:
             self.p_js.publish(m)
         if tm["camera"].due(t):
             self._publish_camera(stamp)
+        elif self.renderer is not None and self.renderer.pending is not None:
+            self._poll_renderer(t)
         if tm["contacts"].due(t):
             self.p_contacts.publish(UInt32(s.contacts))
 
@@ -319,7 +356,12 @@ class SimNode:
             if frame is not None:
                 self._send_frame(*frame)
             if want_rgb or want_depth:
+                # the render process draws while the simulation runs on, for at most
+                # camera_latency; then the loop waits for the frame (_poll_renderer)
                 self.renderer.request(stamp, *self.sim.camera_pose())
+                self._frame_deadline = stamp.to_sec() + self.camera_latency
+                if self.camera_latency <= 0.0:
+                    self._send_frame(*self.renderer.collect())
                 return
         if not (want_rgb or want_depth):
             if self.p_info.get_num_connections() > 0:
@@ -329,14 +371,21 @@ class SimNode:
         rgb, depth = self.sim.render()
         self._send_frame(stamp, rgb, depth)
 
-    def _poll_renderer(self):
-        if self.renderer is not None and self.renderer.ready():
+    def _poll_renderer(self, t=None):
+        """Publish the frame in flight when it is ready, or wait for it once simulated time
+        ``t`` reaches its deadline (stamp + camera_latency)."""
+        if self.renderer is None or self.renderer.pending is None:
+            return
+        if self.renderer.ready() or (t is not None and t + 1e-9 >= self._frame_deadline):
             self._send_frame(*self.renderer.collect())
 
     def _send_frame(self, stamp, rgb, depth):
         want_rgb = self.p_rgb.get_num_connections() > 0
         want_depth = self.p_depth.get_num_connections() > 0
         cam = self.sim.camera
+        late = self.sim.time - stamp.to_sec()
+        st = self._frame_stats
+        st[0], st[1], st[2] = st[0] + 1, st[1] + late, max(st[2], late)
         self.m_info.header.stamp = stamp
         self.p_info.publish(self.m_info)
         if want_rgb:
@@ -366,6 +415,10 @@ class SimNode:
                     timer.reset()
                 self._pace_origin = None
                 rospy.loginfo("sim: simulation reset, time back to 0")
+            elif what == "faults":
+                faults = sim_faults.install(self.sim, self._faults_pending)
+                rospy.loginfo("sim: fault schedule set: %d simulator window(s)"
+                              % (faults.count if faults else 0))
             elif what == "pause":
                 self._paused = True
             elif what == "unpause":
@@ -383,6 +436,12 @@ class SimNode:
             if self.renderer is not None:
                 self.renderer.close()
             self.sim.close()
+            n, total, worst = self._frame_stats
+            if n:
+                rospy.loginfo("sim: camera (%s%s): %d frames, published %.1f ms (mean), "
+                              "%.1f ms (max) of simulated time after their stamps"
+                              % (self.sim.camera_renderer, ", render process" if self.renderer
+                                 else "", n, 1e3 * total / n, 1e3 * worst))
 
     def _loop(self):
         s, tm = self.sim, self.timers

@@ -51,3 +51,25 @@ class WheelPID:
         scale = self.inertia / (self.inertia + self.p * dt + self.d)
         tau = scale * (self.p * error + self.i * self.integral)
         return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+    def torque_pair(self, ref_left, ref_right, meas_left, meas_right, dt):
+        """:meth:`torque` for two joints in plain floats: (tau_left, tau_right) [N m].
+
+        The same maths without numpy, which costs more than the arithmetic on arrays of
+        two (about 9 us against 2 us a call; the simulator calls it every 1 ms step).
+        """
+        if len(self.integral) != 2:
+            raise ValueError("torque_pair needs a PID for 2 joints")
+        p, i, lim = self.p, self.i, self.torque_limit
+        scale = self.inertia / (self.inertia + p * dt + self.d)
+        integral = self.integral
+        e0, e1 = ref_left - meas_left, ref_right - meas_right
+        a0, a1 = integral[0] + e0 * dt, integral[1] + e1 * dt
+        if i > 0:
+            bound = self.i_clamp / i
+            a0 = -bound if a0 < -bound else (bound if a0 > bound else a0)
+            a1 = -bound if a1 < -bound else (bound if a1 > bound else a1)
+        integral[0], integral[1] = a0, a1
+        t0, t1 = scale * (p * e0 + i * a0), scale * (p * e1 + i * a1)
+        return (-lim if t0 < -lim else (lim if t0 > lim else t0),
+                -lim if t1 < -lim else (lim if t1 > lim else t1))

@@ -94,13 +94,14 @@ class PyBulletRobot:
 
     def wheel_states(self):
         """([pos_l, pos_r] [rad], [vel_l, vel_r] [rad/s])."""
-        st = pb.getJointStates(self.body, self.wheels, physicsClientId=self.client)
-        return [st[0][0], st[1][0]], [st[0][1], st[1][1]]
+        (pl, vl, _, _), (pr, vr, _, _) = pb.getJointStates(self.body, self.wheels,
+                                                           physicsClientId=self.client)
+        return [pl, pr], [vl, vr]
 
     def apply_torques(self, torques):
+        """Joint torques [N m] (left, right), in one call for both wheels."""
         pb.setJointMotorControlArray(self.body, self.wheels, pb.TORQUE_CONTROL,
-                                     forces=[float(torques[0]), float(torques[1])],
-                                     physicsClientId=self.client)
+                                     forces=torques, physicsClientId=self.client)
 
     def base_state(self):
         """(position, quaternion xyzw, linear velocity world, angular velocity world)."""

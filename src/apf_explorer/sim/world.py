@@ -42,8 +42,9 @@ CACHE_VERSION = 1        # bump when a generated mesh or image changes meaning
 WHITE = (1.0, 1.0, 1.0)
 INVISIBLE = (1.0, 1.0, 1.0, 0.0)   # colour of the stand-in visual of a collision-only shape
 
-# Faces of a box as (normal, right, up) unit axes in the box frame, seen from outside.
-_FACES = (
+# Faces of a box as (normal, right, up) unit axes in the box frame, seen from outside:
+# 0..3 the sides +x, -x, +y, -y, 4 the top, 5 the bottom (sim/raycam.py uses this order).
+FACES = (
     ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
     ((-1, 0, 0), (0, -1, 0), (0, 0, 1)),
     ((0, 1, 0), (-1, 0, 0), (0, 0, 1)),
@@ -51,8 +52,8 @@ _FACES = (
     ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
     ((0, 0, -1), (-1, 0, 0), (0, 1, 0)),
 )
-_FRONT = 0                             # index in _FACES of the local +x face
-_MARGIN_UV = (0.01, 0.99)              # a point in the white top-left margin of a plate image
+_FRONT = 0                             # index in FACES of the local +x face
+MARGIN_UV = (0.01, 0.99)               # a point in the white top-left margin of a plate image
 
 
 @dataclass
@@ -126,7 +127,7 @@ def box_mesh_obj(half_extents, mapping, matrix=None, tile_size=None):
     half = np.asarray(half_extents, dtype=float)
     lines = ["# apf_explorer box mesh: per-face UVs, v = 0 at the image's bottom row"]
     uvs = []
-    for index, (normal, right, up) in enumerate(_FACES):
+    for index, (normal, right, up) in enumerate(FACES):
         normal, right, up = (np.array(a, dtype=float) for a in (normal, right, up))
         centre = normal * half
         r, u = right * half, up * half
@@ -140,12 +141,12 @@ def box_mesh_obj(half_extents, mapping, matrix=None, tile_size=None):
         elif mapping == "stretch" or (mapping == "front" and index == _FRONT):
             uvs += [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
         elif mapping == "front":
-            uvs += [_MARGIN_UV] * 4
+            uvs += [MARGIN_UV] * 4
         else:
             raise ValueError("unknown texture mapping %r" % mapping)
     lines += ["vt %.6f %.6f" % uv for uv in uvs]
-    lines += ["vn %d %d %d" % normal for normal, _, _ in _FACES]
-    for face in range(len(_FACES)):
+    lines += ["vn %d %d %d" % normal for normal, _, _ in FACES]
+    for face in range(len(FACES)):
         a, b, c, d = (4 * face + k + 1 for k in range(4))
         n = face + 1
         lines.append("f %d/%d/%d %d/%d/%d %d/%d/%d" % (a, a, n, b, b, n, c, c, n))

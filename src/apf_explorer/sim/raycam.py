@@ -1,0 +1,626 @@
+"""The camera's default renderer: PyBullet's TinyRenderer picture of a world of upright
+boxes and cylinders, drawn by casting one horizontal ray per image column (numpy only).
+
+What it models
+    The world as sim/world.py builds it into PyBullet (a plane is a box GROUND_THICKNESS
+    thick below it; FACES fixes each face's texture orientation; a marker plate's other
+    faces sample MARGIN_UV), seen by a ``sensors.CameraModel`` through the published
+    camera_info, as ER_TINY_RENDERER draws it when this package calls getCameraImage (no
+    light arguments, no shadows): ambient, diffuse and specular terms from
+    LIGHT_DIRECTION computed in float32 as its C++ does (:func:`shade`), nearest-texel
+    texture lookup repeating outside 0..1, a white background and NaN depth where
+    nothing is drawn, depth in metres along the optical axis. ``pybullet_principal_point``
+    reproduces the raw getCameraImage's half-pixel offset instead (see sim/renderer.py).
+
+Method
+    Every visible shape is a vertical prism: a box's four sides, or a circle, between
+    its bottom and top heights. Per image column one ray in the horizontal plane gives
+    each shape's entry and exit depth (Cyrus-Beck against the box's sides, the quadratic
+    for circles; shapes outside the view wedge are culled first). In that column the
+    shape then covers one run of rows for its front face (at the entry depth) and one
+    for its top face when it is below the eye (bottom face when above), because a row's
+    height on a face is linear in 1 / depth. Runs are painted nearest first (the ground
+    behind everything). A flat face has one normal, so each texture is shaded once per
+    face orientation into an atlas at build time, and a pixel is one index computation
+    and one gather; cylinder sides and caps are shaded per pixel, with the normal
+    pointing from the cylinder's centre as PyBullet's cylinder mesh's vertex normals do.
+
+Limits
+    - Cylinders are exact circles; PyBullet's are prisms of flat facets (vertices about
+      33 degrees apart, measured): on a cylinder of radius 0.5 m seen from 1.5 m, depth
+      differs by up to 5 cm in the middle of a facet (8 cm seen off-centre), and in the
+      few image columns of its silhouette one renderer sees the cylinder where the other
+      sees what is behind (4 columns in test_raycam's view); the foot's outline differs
+      by a row.
+    - Pitch is approximated and roll ignored: ``render_view`` takes heading and pitch
+      from eye -> target and draws the level image with the horizon row moved by
+      fy tan(pitch). That is exact on the optical axis; elsewhere vertical edges stay
+      parallel where a pitched camera sees them converge, and depth is off by about
+      tan(pitch) tan(vfov / 2) relative: 0.42 % measured at 0.01 rad, 2 % at 0.05 rad,
+      marker corners within 1 px at 0.01 rad. The simulated robot pitched by at most
+      0.0073 rad on flat ground under step wheel commands of 8 rad/s (measured).
+    - Worlds it cannot draw (:func:`unsupported` names the model and the reason, and
+      the simulator then uses PyBullet's renderer, saying so in its log): shapes whose
+      horizontal cross-section is not the same at every height, i.e. spheres and boxes
+      or cylinders that are not upright; a plane that does not face straight up, or a
+      second visual plane (the one ground is painted behind everything else); textured
+      cylinders (PyBullet's cylinder mesh texture coordinates are not modelled).
+
+Cost, measured here (Intel Xeon, 2 cores, while other simulations ran: load average 2.4
+to 9, which inflates CPU times): CPU time of a 640 x 480 frame over 40 random poses in
+worlds/rooms.world at the camera's height (80 frames), median 6 to 7.5 ms, 90th
+percentile 10 to 12 ms, worst 13 to 16 ms; PyBullet's TinyRenderer on the same poses at
+the same time, median 124 to 133 ms, 90th percentile 160 to 175 ms: about 18 times
+more. Building the renderer for rooms.world: 0.17 s of CPU, the procedural textures
+made once per process (4.4 s when every wall face made its own wall texture).
+"""
+import functools
+import math
+import os
+
+import cv2
+import numpy as np
+
+from apf_explorer.sim import textures
+from apf_explorer.sim.world import FACES, GROUND_THICKNESS, MARGIN_UV
+
+# ---- PyBullet's TinyRenderer (bullet3 examples/TinyRenderer, PyBullet 3.2.7) as this
+# package calls it: getCameraImage without light arguments, no shadows
+LIGHT_DIRECTION = np.array([-50.0, 30.0, 100.0]) / np.linalg.norm([-50.0, 30.0, 100.0])
+AMBIENT = 0.6            # ambient coefficient
+DIFFUSE = 0.35           # diffuse coefficient
+SPECULAR = 0.05          # specular coefficient
+SHININESS = 2.0          # specular exponent (fitted: the floor and the cylinders match)
+BACKGROUND = 255         # clear colour (white) where nothing is drawn
+UPRIGHT_TOLERANCE = 1e-6
+GROUND_KEY = 1e6         # [m] sort key offset: the ground is drawn behind everything else
+
+# sim/world.py's geometry, which this camera must draw as PyBullet does: a plane is a box
+# of GROUND_THICKNESS below it; FACES (normal, right, up per face: 0..3 the sides +x, -x,
+# +y, -y, 4 the top, 5 the bottom) fixes each face's texture orientation; a marker plate's
+# faces other than +x sample its image at MARGIN_UV.
+TOP, BOTTOM = 4, 5
+N_FACES = len(FACES)
+FRONT, UPPER, LOWER = 0, 1, 2    # piece kinds: a vertical face, a top or a bottom face
+
+
+def unsupported(world):
+    """Why the ray-cast camera cannot render ``world`` (a short reason), or None."""
+    planes = 0
+    for placed in world.placed_shapes():
+        shape = placed.shape
+        if not shape.visual or shape.rgba[3] == 0.0:
+            continue
+        name = placed.model.name
+        if shape.kind == "plane":
+            normal = placed.rotation @ np.asarray(shape.normal, dtype=float)
+            if abs(normal[2] - 1.0) > UPRIGHT_TOLERANCE:
+                return "model %s: a plane that does not face straight up" % name
+            planes += 1
+            if planes > 1:
+                return "more than one visual plane"
+        elif shape.kind in ("box", "cylinder"):
+            if abs(placed.rotation[2, 2] - 1.0) > UPRIGHT_TOLERANCE:
+                return "model %s: a %s that is not upright" % (name, shape.kind)
+            if shape.kind == "cylinder" and shape.texture is not None:
+                return "model %s: a textured cylinder" % name
+        else:
+            return "model %s: a %s" % (name, shape.kind)
+    return None
+
+
+def shade(normals, colour):
+    """TinyRenderer's fragment value for unit ``normals`` (..., 3) and base colour values
+    ``colour`` (broadcasting against normals[..., 0]), computed in float32 as its C++."""
+    n = np.asarray(normals, dtype=np.float32)
+    light = LIGHT_DIRECTION.astype(np.float32)
+    ndotl = n @ light
+    diffuse = np.maximum(ndotl, np.float32(0.0))
+    refl_z = np.maximum(np.float32(2.0) * ndotl * n[..., 2] - light[2], np.float32(0.0))
+    specular = refl_z * refl_z if SHININESS == 2.0 else np.power(refl_z, np.float32(SHININESS))
+    c = np.asarray(colour, dtype=np.float32)
+    value = np.float32(AMBIENT) * c + (np.float32(DIFFUSE) * diffuse
+                                       + np.float32(SPECULAR) * specular) * c
+    return np.minimum(value.astype(np.int32), 255)
+
+
+def colour_byte(value):
+    """A 0..1 colour component as TinyRenderer multiplies it into white (truncated)."""
+    return int(np.float32(255.0) * np.float32(value))
+
+
+@functools.lru_cache(maxsize=None)
+def _wall_image():
+    """textures.wall_texture() (a 512 x 512 FFT, ~40 ms): made once per process, read-only.
+    It is grey, so it serves grey and colour atlases alike."""
+    image = textures.wall_texture()
+    image.flags.writeable = False
+    return image
+
+
+@functools.lru_cache(maxsize=None)
+def _plate_image(dictionary, marker_id, marker_size, plate):
+    """A marker plate's image (textures.marker_plate_texture), made once per process."""
+    image = textures.marker_plate_texture(dictionary, marker_id, marker_size, plate)
+    image.flags.writeable = False
+    return image
+
+
+def _image(path):
+    """An image file as sim/world.py hands it to PyBullet (width made a multiple of 4),
+    read once per process and file version (read-only)."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        raise ValueError("%s: cannot read this image" % path) from None
+    return _image_file(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _image_file(path, _mtime_ns, _size):
+    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError("%s: cannot read this image" % path)
+    height, width = image.shape[:2]
+    if width % 4:
+        image = cv2.resize(image, (width + (-width) % 4, height), interpolation=cv2.INTER_LINEAR)
+    image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    image.flags.writeable = False
+    return image
+
+
+class _Atlas:
+    """Every texture, shaded once per face orientation, in one flat array.
+
+    An entry is stored upside down (row index = TinyRenderer's texel v) and repeated
+    ``reps`` times vertically, so that a vertical face never wraps per pixel.
+    """
+
+    def __init__(self, channels):
+        self.channels = channels
+        self.parts, self.size = [], 0
+        self.entries = {}
+
+    def add(self, key, image, shade_normal, reps):
+        """(offset, width, height) of ``image`` (H x W x 3 uint8) shaded for the normal."""
+        full = (key, tuple(np.round(shade_normal, 9)))
+        if full in self.entries and self.entries[full][3] >= reps:
+            return self.entries[full][:3]
+        shaded = shade(np.broadcast_to(shade_normal, (256, 3)), np.arange(256)).astype(np.uint8)
+        img = shaded[image]
+        if self.channels == 1:
+            img = img[:, :, :1]
+        data = np.ascontiguousarray(np.tile(img[::-1], (reps, 1, 1)))
+        entry = (self.size, img.shape[1], img.shape[0], reps)
+        self.parts.append(data.reshape(-1, self.channels))
+        self.size += data.shape[0] * data.shape[1]
+        self.entries[full] = entry
+        return entry[:3]
+
+    def array(self):
+        """The texels: uint8 grey, or RGB packed in uint32 (one gather per pixel)."""
+        flat = np.concatenate(self.parts) if self.parts else np.zeros((1, self.channels), np.uint8)
+        return flat[:, 0].copy() if self.channels == 1 else pack_rgb(flat)
+
+
+def pack_rgb(rgb):
+    """(..., 3) uint8 -> uint32 with the bytes R, G, B, 255 in memory order."""
+    rgb = np.asarray(rgb, dtype=np.uint32)
+    return rgb[..., 0] | (rgb[..., 1] << 8) | (rgb[..., 2] << 16) | np.uint32(0xFF000000)
+
+
+class RayCamera:
+    """Renders a level camera's image of a world of upright boxes and cylinders, by
+    casting one planar ray per image column.
+
+    world: sdf.World (``unsupported(world)`` must be None); camera: sensors.CameraModel;
+    principal_point: (cx, cy) [px] to render for, default the camera's (the published
+    camera_info). PyBullet's TinyRenderer samples pixel (c, r) at (c - w/2, r - (h/2 - 1))
+    from the image centre: pass ``pybullet_principal_point(camera)`` to reproduce it.
+    """
+
+    def __init__(self, world, camera, principal_point=None):
+        reason = unsupported(world)
+        if reason is not None:
+            raise ValueError("the ray-cast camera cannot render this world: %s" % reason)
+        self.camera = camera
+        w, h = camera.width, camera.height
+        cx, cy = principal_point if principal_point is not None else (camera.cx, camera.cy)
+        self.cx, self.cy = float(cx), float(cy)
+        self.fy = camera.fy
+        self.near, self.far = camera.near, camera.far
+        self._lateral = -(np.arange(w) - self.cx) / camera.fx    # left per unit of depth
+        self._rows = np.arange(h, dtype=np.float64)
+        self._set_horizon(self.cy)
+        half_angle = max(abs(self._lateral[0]), abs(self._lateral[-1])) * 1.01
+        self._tan_half = half_angle
+        self._build(world)
+
+    def _set_horizon(self, cy):
+        """Per-row slopes for the horizon (the optical axis' row) at ``cy``."""
+        self._cy_now = cy
+        slope = (self._rows - cy) / self.fy                     # down per unit of depth
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / slope
+        inv[~np.isfinite(inv)] = 0.0       # the horizon row: never on a horizontal face
+        self._slope = slope[:, None]
+        self._slope_row = slope.astype(np.float32)[None, :]      # (1, H): column-major
+        self._inv_slope_row = inv.astype(np.float32)[None, :]
+
+    # ---- the scene, prepared once ------------------------------------------------------
+    def _build(self, world):
+        visuals = [p for p in world.placed_shapes()
+                   if p.shape.visual and p.shape.rgba[3] > 0.0]
+        grey = all(abs(p.shape.rgba[0] - p.shape.rgba[1]) < 1e-9
+                   and abs(p.shape.rgba[0] - p.shape.rgba[2]) < 1e-9
+                   and (p.shape.texture is None or p.shape.texture.kind != "file")
+                   for p in visuals)
+        atlas = _Atlas(1 if grey else 3)
+        self.channels = atlas.channels
+        ground_z = [float(p.matrix[2, 3]) for p in visuals if p.shape.kind == "plane"]
+        ground_z = ground_z[0] if ground_z else None
+        boxes = [p for p in visuals if p.shape.kind in ("box", "plane")]
+        cyls = [p for p in visuals if p.shape.kind == "cylinder"]
+        nb, nc = len(boxes), len(cyls)
+        k = nb + nc
+        self.n_boxes = nb
+        self._zmin, self._zmax = np.zeros(k), np.zeros(k)
+        self._zmid = np.zeros(k)
+        self._ground = np.zeros(k, bool)
+        self._centre, self._radius = np.zeros((k, 2)), np.zeros(k)
+        self._edge_n = np.zeros((nb, 4, 2))
+        self._edge_o = np.zeros((nb, 4))
+        # per primitive and face: u = ku . (1, x, y, z), v = kv . (1, x, y, z); texture
+        # entry (offset, width, height); whether it is drawn per pixel (smooth normals)
+        self._ku = np.zeros((k, N_FACES, 4))
+        self._kv = np.zeros((k, N_FACES, 4))
+        self._toff = np.zeros((k, N_FACES), np.int64)
+        self._tw = np.ones((k, N_FACES), np.int64)
+        self._th = np.ones((k, N_FACES), np.int64)
+        self._vshift = np.zeros((k, N_FACES))
+        self._smooth = np.zeros(k, bool)
+        self._colour = np.zeros((k, 3))          # base colour of untextured primitives
+        self._textured_top = np.zeros((k, N_FACES), bool)
+        for i, placed in enumerate(boxes):
+            self._add_box(i, placed, ground_z, atlas)
+        for j, placed in enumerate(cyls):
+            self._add_cylinder(nb + j, placed, ground_z, atlas)
+        bg = np.full((1, 1, 3), BACKGROUND, np.uint8)
+        self._bg_offset = atlas.add(("background",), bg, np.zeros(3), 1)[0]
+        # the background entry must not be shaded: overwrite it with the clear colour
+        self._atlas = atlas.array()
+        self._atlas[self._bg_offset] = BACKGROUND if self.channels == 1 else \
+            pack_rgb(np.full(3, BACKGROUND, np.uint8))
+
+    def _add_box(self, i, placed, ground_z, atlas):
+        shape = placed.shape
+        rot, origin = placed.rotation, placed.matrix[:3, 3].copy()
+        if shape.kind == "plane":
+            half = np.array([shape.size[0], shape.size[1], GROUND_THICKNESS]) / 2.0
+            origin[2] -= GROUND_THICKNESS / 2.0
+            self._ground[i] = True
+        else:
+            half = np.asarray(shape.size, dtype=float) / 2.0
+        zmin, zmax = origin[2] - half[2], origin[2] + half[2]
+        if ground_z is not None and not self._ground[i] and zmin < ground_z:
+            zmin = ground_z                  # what is below the ground is never seen
+        self._zmin[i], self._zmax[i], self._zmid[i] = zmin, zmax, origin[2]
+        self._centre[i], self._radius[i] = origin[:2], math.hypot(half[0], half[1])
+        spec = shape.texture
+        rgb = np.array([colour_byte(c) for c in shape.rgba[:3]])
+        self._colour[i] = rgb
+        for f, (normal, right, up) in enumerate(FACES):
+            n_w, r_w, u_w = (rot @ np.asarray(a, dtype=float) for a in (normal, right, up))
+            half_n = float(np.abs(normal) @ half)
+            half_r = float(np.abs(right) @ half)
+            half_u = float(np.abs(up) @ half)
+            if f < 4:
+                self._edge_n[i, f] = n_w[:2]
+                self._edge_o[i, f] = n_w[:2] @ origin[:2] + half_n
+            centre = origin + n_w * half_n
+            face_height = zmax - zmin if f < 4 else 0.0
+            stretch_u = np.r_[(half_r - r_w @ centre) / (2 * half_r), r_w / (2 * half_r)]
+            stretch_v = np.r_[(half_u - u_w @ centre) / (2 * half_u), u_w / (2 * half_u)]
+            if spec is None:
+                image = np.broadcast_to(rgb.astype(np.uint8), (1, 1, 3))
+                ku, kv, reps, key = np.zeros(4), np.zeros(4), 1, ("colour", tuple(rgb))
+            elif spec.mapping == "tile":
+                ku = np.r_[0.0, r_w / spec.tile_size]
+                kv = np.r_[0.0, u_w / spec.tile_size]
+                image = _wall_image()
+                reps = int(math.ceil(face_height / spec.tile_size)) + 2
+                key = ("wall",)
+            elif spec.mapping == "stretch":
+                ku, kv, reps = stretch_u, stretch_v, 2
+                image, key = _image(spec.path), ("file", spec.path)
+            else:   # 'front': the marker plate image on the +x face, its margin elsewhere
+                aruco = spec.aruco
+                plate = (2.0 * half[1], 2.0 * half[2])
+                key = ("aruco", aruco.dictionary, aruco.id, aruco.size, plate)
+                image = _plate_image(*key[1:])
+                if f == 0:
+                    ku, kv, reps = stretch_u, stretch_v, 2
+                else:
+                    ku = np.array([MARGIN_UV[0], 0.0, 0.0, 0.0])
+                    kv = np.array([MARGIN_UV[1], 0.0, 0.0, 0.0])
+                    reps = 1
+            offset, width, height = atlas.add(key, np.asarray(image), n_w, reps)
+            self._ku[i, f], self._kv[i, f] = ku, kv
+            self._toff[i, f], self._tw[i, f], self._th[i, f] = offset, width, height
+            if f < 4 and kv[3] != 0.0:
+                # v at the face's lowest point, so that texel rows start in the first copy
+                v_low = kv[0] + kv[3] * (zmin if kv[3] > 0 else zmax)
+                self._vshift[i, f] = math.floor(v_low)
+            self._textured_top[i, f] = f >= 4 and spec is not None
+
+    def _add_cylinder(self, i, placed, ground_z, atlas):
+        shape = placed.shape
+        origin = placed.matrix[:3, 3]
+        zmin, zmax = origin[2] - shape.length / 2.0, origin[2] + shape.length / 2.0
+        if ground_z is not None and zmin < ground_z:
+            zmin = ground_z
+        self._zmin[i], self._zmax[i], self._zmid[i] = zmin, zmax, origin[2]
+        self._centre[i], self._radius[i] = origin[:2], shape.radius
+        self._colour[i] = [colour_byte(c) for c in shape.rgba[:3]]
+        self._smooth[i] = True
+
+    # ---- rendering --------------------------------------------------------------------
+    def render_view(self, eye, target, up=None):
+        """(rgb, depth) for a camera at ``eye`` looking towards ``target``: its heading and
+        pitch (``up``, the roll, is ignored)."""
+        fwd = np.asarray(target, dtype=float) - np.asarray(eye, dtype=float)
+        pitch = math.atan2(-fwd[2], math.hypot(fwd[0], fwd[1]))
+        return self.render(eye, math.atan2(fwd[1], fwd[0]), pitch)
+
+    def render(self, eye, yaw, pitch=0.0):
+        """(rgb H x W x 3 uint8, depth H x W float32 [m] along the optical axis, NaN where
+        nothing is drawn) of a camera at ``eye`` (x, y, z) [m] heading ``yaw`` [rad].
+
+        pitch [rad, positive nose down], small: drawn as the level image with the horizon
+        moved by fy tan(pitch) (exact on the centre, see the module docstring)."""
+        cy = self.cy - self.fy * math.tan(pitch)
+        if cy != self._cy_now:
+            self._set_horizon(cy)
+        ex, ey, ez = (float(v) for v in eye)
+        cos_y, sin_y = math.cos(yaw), math.sin(yaw)
+        # unnormalised column directions forward + lateral * left: the ray parameter is
+        # the depth along the optical axis
+        dx = cos_y - self._lateral * sin_y
+        dy = sin_y + self._lateral * cos_y
+        prims, s_in, s_out, face, hit = self._cast(ex, ey, dx, dy, cos_y, sin_y)
+        return self._draw(prims, s_in, s_out, face, hit, ex, ey, ez, dx, dy)
+
+    def _visible(self, ex, ey, cos_y, sin_y):
+        """Primitives whose bounding circle reaches into the view wedge, near..far."""
+        rel = self._centre - (ex, ey)
+        fwd = rel[:, 0] * cos_y + rel[:, 1] * sin_y
+        lat = -rel[:, 0] * sin_y + rel[:, 1] * cos_y
+        norm = math.sqrt(1.0 + self._tan_half ** 2)
+        to_edge = (np.abs(lat) - fwd * self._tan_half) / norm    # < 0 inside the wedge
+        r = self._radius
+        ok = (fwd + r > self.near) & (fwd - r < self.far) & (to_edge < r)
+        return np.flatnonzero(ok)
+
+    def _cast(self, ex, ey, dx, dy, cos_y, sin_y):
+        """Entry and exit depth, entry face, hit flag per column and visible primitive."""
+        prims = self._visible(ex, ey, cos_y, sin_y)
+        boxes = prims[prims < self.n_boxes]
+        cyls = prims[prims >= self.n_boxes]
+        parts = []
+        if boxes.size:
+            parts.append(self._slab(self._edge_n[boxes], self._edge_o[boxes], ex, ey, dx, dy))
+        if cyls.size:
+            rel = self._centre[cyls] - (ex, ey)
+            a = (dx * dx + dy * dy)[:, None]
+            b = dx[:, None] * rel[:, 0] + dy[:, None] * rel[:, 1]     # (W, C)
+            c = (rel ** 2).sum(axis=1) - self._radius[cyls] ** 2
+            disc = b * b - a * c
+            root = np.sqrt(np.maximum(disc, 0.0))
+            parts.append(((b - root) / a, (b + root) / a, np.zeros(b.shape, np.int64),
+                          disc >= 0))
+        order = np.concatenate([boxes, cyls])
+        if not parts:
+            w = self._lateral.size
+            empty = np.zeros((w, 0))
+            return order, empty, empty, empty.astype(np.int64), empty.astype(bool)
+        s_in, s_out, face, hit = (np.concatenate(x, axis=1) for x in zip(*parts))
+        return order, s_in, s_out, face, hit & (s_out > self.near)
+
+    @staticmethod
+    def _slab(normals, offsets, ex, ey, dx, dy):
+        """Rays against convex polygons n . p <= o (Cyrus-Beck): entry and exit depth,
+        entry edge and hit flag, each (W, N)."""
+        w, n = dx.size, normals.shape[0]
+        s_in = np.full((w, n), -np.inf)
+        s_out = np.full((w, n), np.inf)
+        face = np.zeros((w, n), np.int64)
+        outside = np.zeros((w, n), bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for e in range(normals.shape[1]):
+                nx, ny = normals[:, e, 0], normals[:, e, 1]
+                num = offsets[:, e] - (nx * ex + ny * ey)                 # (N,)
+                den = dx[:, None] * nx + dy[:, None] * ny                # (W, N)
+                t = num / den
+                better = (den < 0) & (t > s_in)
+                s_in = np.where(better, t, s_in)
+                face[better] = e
+                s_out = np.where(den > 0, np.minimum(s_out, t), s_out)
+                outside |= (den == 0) & (num < 0)
+        return s_in, s_out, face, (s_in <= s_out) & ~outside
+
+    def _draw(self, prims, s_in, s_out, face, hit, ex, ey, ez, dx, dy):
+        w, h = self.camera.width, self.camera.height
+        fy, cy, near, far = self.fy, self._cy_now, self.near, self.far
+        zmin, zmax = self._zmin[prims], self._zmax[prims]
+        # ---- pieces: per column and primitive its front face, and its top (bottom) face
+        # where that is below (above) the eye: rows [r0, r1), and the depth to sort by
+        s_lo, s_hi = np.maximum(s_in, near), np.minimum(s_out, far)
+        key = s_lo + np.where(self._ground[prims], GROUND_KEY, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            front = hit & (s_in >= near) & (s_in <= far)
+            f0 = np.ceil(np.maximum(cy + fy * (ez - zmax) / s_in, 0.0))
+            f1 = np.floor(np.minimum(cy + fy * (ez - zmin) / s_in, h - 1.0)) + 1.0
+            span = hit & (s_hi > s_lo)
+            upper = span & (zmax < ez)
+            u0 = np.ceil(np.clip(cy + fy * (ez - zmax) / s_hi, 0.0, h))
+            u1 = np.floor(np.clip(cy + fy * (ez - zmax) / s_lo, -1.0, h - 1.0)) + 1.0
+            lower = span & (zmin > ez)
+            l0 = np.ceil(np.clip(cy + fy * (ez - zmin) / s_lo, 0.0, h))
+            l1 = np.floor(np.clip(cy + fy * (ez - zmin) / s_hi, -1.0, h - 1.0)) + 1.0
+        r0 = np.stack([f0, u0, l0], axis=2).reshape(w, -1)        # (W, 3K): 3 k + kind
+        r1 = np.stack([f1, u1, l1], axis=2).reshape(w, -1)
+        ok = np.stack([front, upper, lower], axis=2).reshape(w, -1) & (r1 > r0)
+        n_vis = int(ok.sum(axis=1).max()) if ok.size else 0
+        if n_vis == 0:
+            return self._background()
+        keys = np.where(ok, np.repeat(key, 3, axis=1), np.inf)
+        order = np.argsort(keys, axis=1, kind="stable")[:, :n_vis]    # (W, P) nearest first
+        pok = np.take_along_axis(ok, order, axis=1)
+        p0 = np.where(pok, np.take_along_axis(r0, order, axis=1), h).astype(np.int64)
+        p1 = np.where(pok, np.take_along_axis(r1, order, axis=1), h).astype(np.int64)
+        # ---- runs along each column: the nearest piece covering each stretch of rows
+        bounds = np.sort(np.concatenate([np.zeros((w, 1), np.int64), p0, p1,
+                                         np.full((w, 1), h, np.int64)], axis=1), axis=1)
+        starts, lengths = bounds[:, :-1], np.diff(bounds, axis=1)     # (W, S)
+        owner = np.full(starts.shape, -1, np.int64)
+        for j in range(n_vis - 1, -1, -1):                           # nearest last: it wins
+            owner = np.where((p0[:, j:j + 1] <= starts) & (starts < p1[:, j:j + 1]), j, owner)
+        # flat index into (W * P) per-piece attributes, the background after them; runs
+        # of no rows dropped
+        keep = lengths.ravel() > 0
+        run_index = np.where(owner >= 0, np.arange(w)[:, None] * n_vis + owner,
+                             w * n_vis).ravel()[keep]
+        run_lengths = lengths.ravel()[keep]
+        # ---- what each piece needs per pixel
+        slot_prim = order // 3                                        # (W, P) into prims
+        kind = order % 3
+        gprim = prims[slot_prim]
+        sv = np.take_along_axis(s_in, slot_prim, axis=1)
+        fc = np.where(kind == FRONT, np.take_along_axis(face, slot_prim, axis=1),
+                      np.where(kind == UPPER, TOP, BOTTOM))
+        zplane = np.where(kind == UPPER, self._zmax[gprim], self._zmin[gprim])
+        is_front = kind == FRONT
+        depth_a = np.where(is_front, sv, 0.0)                          # depth = a + b / slope
+        depth_b = np.where(is_front, 0.0, ez - zplane)
+        ku, kv = self._ku[gprim, fc], self._kv[gprim, fc]             # (W, P, 4)
+        tw, th = self._tw[gprim, fc], self._th[gprim, fc]
+        px = ex + sv * dx[:, None]
+        py = ey + sv * dy[:, None]
+        u = ku[..., 0] + ku[..., 1] * px + ku[..., 2] * py
+        tx = np.floor(u * tw).astype(np.int64) % tw
+        # texel row = v0 + v1 * slope: v = kv . (1, x, y, ez - slope * s) on a front face
+        vbase = kv[..., 0] + kv[..., 1] * px + kv[..., 2] * py + kv[..., 3] * ez
+        v0 = (vbase - self._vshift[gprim, fc]) * th
+        v1 = -kv[..., 3] * sv * th
+        base = self._toff[gprim, fc] + tx
+        smooth = self._smooth[gprim]
+        side = smooth & is_front
+        special = np.where(smooth & ~is_front, 1, np.where(
+            ~is_front & self._textured_top[gprim, fc], 2, 0))
+        fid = gprim * N_FACES + fc
+
+        def runs(values, fill):
+            """A per-piece attribute (W, P) per pixel, column-major (W, H)."""
+            per_piece = np.append(values.ravel(), fill).astype(values.dtype)
+            return np.repeat(np.take(per_piece, run_index), run_lengths).reshape(w, h)
+
+        depth = runs(depth_a.astype(np.float32), np.float32(np.nan))
+        depth += runs(depth_b.astype(np.float32), np.float32(0.0)) * self._inv_slope_row
+        ty = runs(v0.astype(np.float32), np.float32(0.0))
+        ty += runs(v1.astype(np.float32), np.float32(0.0)) * self._slope_row
+        index = runs(base.astype(np.int32), np.int32(self._bg_offset))
+        index += ty.astype(np.int32) * runs(tw.astype(np.int32), np.int32(0))
+        image = np.take(self._atlas, index, axis=0)
+        if side.any():
+            self._cylinder_sides(image, runs, side, gprim, sv, px, py, ez)
+        kinds = runs(special.astype(np.int8), np.int8(0))
+        sel = np.flatnonzero(kinds)
+        if sel.size:
+            self._special(image, depth, sel, kinds.ravel()[sel],
+                          runs(fid.astype(np.int32), np.int32(0)).ravel()[sel], ex, ey, ez,
+                          dx, dy)
+        return self._finish(image, depth)
+
+    def _cylinder_sides(self, image, runs, side, gprim, sv, px, py, ez):
+        """Smooth shading of cylinder sides: at the point p the normal is p - (centre, zmid),
+        so in a column its horizontal part is fixed and its elevation q = dz / radius is
+        linear in the row's slope; shade() written out per pixel for that."""
+        light = LIGHT_DIRECTION.astype(np.float32)
+        radius = self._radius[gprim]
+        hx = (px - self._centre[gprim, 0]) / radius
+        hy = (py - self._centre[gprim, 1]) / radius
+        cols = np.flatnonzero(side.any(axis=1))
+        c0, c1 = cols[0], cols[-1] + 1
+        f32 = np.float32
+        a = runs(np.where(side, light[0] * hx + light[1] * hy, 0.0).astype(f32), f32(0))[c0:c1]
+        q = runs(np.where(side, (ez - self._zmid[gprim]) / radius, 0.0).astype(f32), f32(0))[c0:c1]
+        q1 = runs(np.where(side, -sv / radius, 0.0).astype(f32), f32(0))[c0:c1]
+        q += q1 * self._slope_row
+        colour = runs(np.where(side, self._colour[gprim, 0], -1.0).astype(f32), f32(-1))[c0:c1]
+        inv = f32(1.0) / np.sqrt(f32(1.0) + q * q)
+        ndotl = (a + light[2] * q) * inv
+        spec = np.maximum(f32(2.0) * ndotl * q * inv - light[2], f32(0.0))
+        value = (f32(DIFFUSE) * np.maximum(ndotl, f32(0.0)) + f32(SPECULAR) * spec * spec
+                 ) * colour + f32(AMBIENT) * colour
+        block = image[c0:c1]
+        mask = colour >= 0
+        if self.channels == 1:
+            np.copyto(block, np.minimum(value, f32(255.0)).astype(np.uint8), where=mask)
+            return
+        # colour: the shading factor value / colour (red) applied to each channel
+        factor = value / np.maximum(colour, f32(1.0))
+        channels = []
+        for ch in range(3):
+            col = runs(np.where(side, self._colour[gprim, ch], 0.0).astype(f32), f32(0))[c0:c1]
+            channels.append(np.minimum(col * factor, f32(255.0)).astype(np.uint8))
+        np.copyto(block, pack_rgb(np.stack(channels, axis=-1)), where=mask)
+
+    def _special(self, image, depth, sel, kinds, fid, ex, ey, ez, dx, dy):
+        """Pixels shaded one by one: cylinder caps (smooth normals) and textured top
+        faces."""
+        h = self.camera.height
+        cols, rows = sel // h, sel % h
+        d = depth.ravel()[sel].astype(np.float64)
+        x = ex + d * dx[cols]
+        y = ey + d * dy[cols]
+        z = ez - d * self._slope[rows, 0]
+        prim = fid // N_FACES
+        flat_image = image.reshape(depth.size, -1)
+        smooth = kinds == 1
+        if smooth.any():
+            p = prim[smooth]
+            normal = np.stack([x[smooth] - self._centre[p, 0], y[smooth] - self._centre[p, 1],
+                               z[smooth] - self._zmid[p]], axis=1)
+            normal /= np.sqrt((normal * normal).sum(axis=1, keepdims=True))
+            value = shade(normal[:, None, :], self._colour[p])       # (n, 3)
+            flat_image[sel[smooth], 0] = value[:, 0] if self.channels == 1 else pack_rgb(value)
+        textured = kinds == 2
+        if textured.any():
+            p, f = prim[textured], fid[textured] % N_FACES
+            point = np.stack([np.ones(p.size), x[textured], y[textured], z[textured]], axis=1)
+            u = (self._ku[p, f] * point).sum(axis=1)
+            v = (self._kv[p, f] * point).sum(axis=1)
+            tw, th = self._tw[p, f], self._th[p, f]
+            tx = np.floor(u * tw).astype(np.int64) % tw
+            ty = np.floor(v * th).astype(np.int64) % th
+            flat_image[sel[textured]] = self._atlas[self._toff[p, f] + ty * tw + tx] \
+                .reshape(p.size, -1)
+
+    def _background(self):
+        w, h = self.camera.width, self.camera.height
+        image = np.full((w, h), self._atlas[self._bg_offset], self._atlas.dtype)
+        return self._finish(image, np.full((w, h), np.nan, np.float32))
+
+    def _finish(self, image, depth):
+        """(rgb, depth) in image layout from the column-major (W, H) buffers."""
+        depth = cv2.transpose(depth)
+        if self.channels == 1:
+            return cv2.cvtColor(cv2.transpose(image), cv2.COLOR_GRAY2RGB), depth
+        rgba = cv2.transpose(image.view(np.int32)).view(np.uint8).reshape(depth.shape + (4,))
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), depth
+
+
+def pybullet_principal_point(camera):
+    """Where PyBullet's TinyRenderer puts the optical axis: its pixel (c, r) is sampled at
+    (c - w/2, r - (h/2 - 1)) from it (a half pixel off the camera_info's centre)."""
+    return camera.width / 2.0, camera.height / 2.0 - 1.0

@@ -1,0 +1,283 @@
+"""The ray-cast camera (apf_explorer.sim.raycam, the simulator's default renderer) against
+PyBullet's TinyRenderer (sim.renderer.PyBulletCamera) on the same world, built by
+sim.world into a PyBullet DIRECT client: the same picture, the same depth, the same
+marker read by the ArUco detector of apf_explorer.vision.
+
+Views are the robot's: the camera 0.1 m above the ground (the URDF's camera link),
+level unless said otherwise. Bounds, from what was measured when the test was written
+(the largest values seen, with a margin):
+
+- box worlds (walls, marker plates, the trap's U): pixels differ by at most a few grey
+  levels at edges (0.02 % of them by more than 2 levels), depths agree to float32;
+- cylinders: PyBullet draws a prism of flat facets, raycam the exact circle, so depth on
+  a 0.5 m cylinder seen from 1.5 m differs by up to 5 cm in the middle of a facet, and a
+  silhouette pixel may see the cylinder in one and what is behind in the other;
+- pitch: raycam shifts the level image by fy tan(pitch); depth then differs by about
+  tan(pitch) tan(vfov / 2) relative (0.43 % at 0.01 rad), marker corners by < 1 px.
+"""
+import math
+import os
+
+import cv2
+import numpy as np
+import pybullet
+import pytest
+
+from apf_explorer.sim import raycam, textures
+from apf_explorer.sim.renderer import PyBulletCamera
+from apf_explorer.sim.sdf import load_world
+from apf_explorer.sim.sensors import CameraModel
+from apf_explorer.sim.world import build_world
+from apf_explorer.vision.detector import MarkerDetector
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOMS = os.path.join(ROOT, "worlds", "rooms.world")
+TRAP = os.path.join(ROOT, "worlds", "trap.world")
+EYE_Z = 0.1                 # [m] the camera link above the ground (URDF)
+MARKER_SIZE = 0.09          # [m] printed side in rooms.world (config/aruco.yaml)
+
+# box worlds
+BOX_LEVELS = 8              # [grey levels] a pixel differing by more than this is "off"
+BOX_OFF_SHARE = 0.001       # at most this share of the pixels off (0.0002 measured)
+MEAN_LEVELS = 0.5           # [grey levels] mean difference over the image (0.0 to 0.1)
+BOX_DEPTH_REL = 1e-4        # relative depth difference (0 measured)
+CORNER_PX = 0.5             # marker corners found by the detector in both images
+EDGE_COLUMNS = 2            # image columns where only one sees a wall's end (1 measured)
+# cylinders
+CYL_LEVELS = 20
+CYL_OFF_SHARE = 0.005       # (0.0024 measured: the silhouette and the foot's outline)
+CYL_DEPTH_ABS = 0.1         # [m] where both see the cylinder (0.084 measured)
+CYL_DEPTH_MEDIAN = 0.025    # [m] median over those pixels (0.011 measured)
+SILHOUETTE_COLUMNS = 8      # columns where one sees the cylinder, the other behind (4)
+# pitch
+PITCH = 0.01                # [rad] nose down: more than the robot pitches on flat ground
+PITCH_DEPTH_REL = 0.006     # tan(PITCH) * tan(vfov / 2) = 0.0043, plus a margin
+PITCH_CORNER_PX = 1.0
+
+# (name, eye, yaw [rad]) of the views of rooms.world's markers: 1.0 to 1.4 m in front,
+# straight and oblique
+MARKER_VIEWS = {
+    582: ((7.5, -8.9, EYE_Z), -math.pi / 2),
+    26: ((-7.3, -8.8, EYE_Z), -math.pi / 2 - 0.15),
+    8: ((6.4, 2.7, EYE_Z), math.pi + 0.2),
+}
+
+
+def view(eye, yaw, pitch=0.0):
+    """(eye, target, up) of a camera at ``eye`` heading ``yaw``, nose down by ``pitch``."""
+    eye = np.asarray(eye, dtype=float)
+    fwd = np.array([math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch),
+                    -math.sin(pitch)])
+    up = np.array([math.cos(yaw) * math.sin(pitch), math.sin(yaw) * math.sin(pitch),
+                   math.cos(pitch)])
+    return eye, eye + fwd, up
+
+
+class Pair:
+    """Both renderers on one world."""
+
+    def __init__(self, path, cache_dir):
+        self.world = load_world(path)
+        self.camera = CameraModel()         # the original's: 640 x 480, hfov 1.047 rad
+        self.client = pybullet.connect(pybullet.DIRECT)
+        build_world(self.client, self.world, cache_dir)
+        self.pybullet = PyBulletCamera(self.client, self.camera)
+        self.raycast = raycam.RayCamera(self.world, self.camera)
+
+    def render(self, eye, yaw, pitch=0.0):
+        """((rgb, depth) of raycam, (rgb, depth) of PyBullet)."""
+        pose = view(eye, yaw, pitch)
+        return self.raycast.render_view(*pose), self.pybullet.render_view(*pose)
+
+    def close(self):
+        pybullet.disconnect(self.client)
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("raycam_world_cache"))
+
+
+@pytest.fixture(scope="module")
+def rooms(cache_dir):
+    pair = Pair(ROOMS, cache_dir)
+    yield pair
+    pair.close()
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return MarkerDetector("DICT_ARUCO_ORIGINAL", MARKER_SIZE)
+
+
+def grey_difference(a, b):
+    """Per pixel, the largest channel difference [grey levels]."""
+    return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)
+
+
+def columns(mask):
+    """How many image columns hold a True pixel of ``mask``."""
+    return int(np.count_nonzero(mask.any(axis=0)))
+
+
+def check_depth_masks(da, db):
+    """Both renderers leave the same pixels empty (NaN: nothing drawn)."""
+    assert np.array_equal(np.isnan(da), np.isnan(db))
+    return np.isfinite(da) & np.isfinite(db)
+
+
+def read(detector, rgb):
+    return detector.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+
+
+@pytest.mark.parametrize("marker_id", sorted(MARKER_VIEWS))
+def test_marker_views_match_pybullet(rooms, detector, marker_id):
+    (a, da), (b, db) = rooms.render(*MARKER_VIEWS[marker_id])
+    assert a.shape == b.shape == (480, 640, 3) and a.dtype == np.uint8
+    assert da.shape == (480, 640) and da.dtype == np.float32
+    diff = grey_difference(a, b)
+    assert (diff > BOX_LEVELS).mean() <= BOX_OFF_SHARE and diff.mean() <= MEAN_LEVELS
+    both = check_depth_masks(da, db)
+    assert both.mean() > 0.5                       # walls and floor fill the view
+    assert np.max(np.abs(da - db)[both] / db[both]) <= BOX_DEPTH_REL
+    ra, rb = read(detector, a), read(detector, b)
+    assert [d.id for d in ra] == [d.id for d in rb] == [marker_id]
+    assert np.abs(ra[0].corners - rb[0].corners).max() <= CORNER_PX
+
+
+def test_cylinder_view_matches_pybullet_up_to_its_facets(rooms):
+    # cylinder_1 (radius 0.5 m, centre 3.489, -0.020) 1.5 m ahead, a little to the right,
+    # walls behind it
+    (a, da), (b, db) = rooms.render((1.99, 0.2, EYE_Z), -0.1)
+    grey = grey_difference(a, b)
+    assert (grey > CYL_LEVELS).mean() <= CYL_OFF_SHARE and grey.mean() <= MEAN_LEVELS
+    empty_a, empty_b = np.isnan(da), np.isnan(db)
+    assert columns(empty_a != empty_b) <= EDGE_COLUMNS          # a wall's end
+    both = ~empty_a & ~empty_b
+    diff = np.where(both, np.abs(da - db), 0.0)
+    # another surface seen (the cylinder in one, the wall behind in the other): only
+    # in the few columns of the cylinder's silhouette, where facets and circle part
+    other = diff > 0.3
+    assert 0 < columns(other) <= SILHOUETTE_COLUMNS
+    # on the cylinder (above the horizon, nearer than the walls): the facets' depth
+    upper = np.zeros_like(both)
+    upper[:int(rooms.camera.cy)] = True
+    cylinder = upper & both & (da < 1.6) & (db < 1.6) & ~other.any(axis=0)
+    assert cylinder.mean() > 0.2
+    assert diff[cylinder].max() <= CYL_DEPTH_ABS
+    assert np.median(diff[cylinder]) <= CYL_DEPTH_MEDIAN
+    # the floor in front of it (the cylinder's foot is at row ~295): as exact as boxes
+    floor = both.copy()
+    floor[:int(rooms.camera.cy) + 70] = False
+    assert np.max(diff[floor] / db[floor]) <= BOX_DEPTH_REL
+
+
+def test_small_pitch_is_close_to_pybullet(rooms, detector):
+    eye, yaw = MARKER_VIEWS[582]
+    (a, da), (b, db) = rooms.render(eye, yaw, PITCH)
+    both = check_depth_masks(da, db)
+    assert np.max(np.abs(da - db)[both] / db[both]) <= PITCH_DEPTH_REL
+    ra, rb = read(detector, a), read(detector, b)
+    assert [d.id for d in ra] == [d.id for d in rb] == [582]
+    assert np.abs(ra[0].corners - rb[0].corners).max() <= PITCH_CORNER_PX
+    # the horizon moved: the level image is not the pitched one
+    (level, _), _ = rooms.render(eye, yaw)
+    assert (grey_difference(a, level) > BOX_LEVELS).mean() > 0.01
+
+
+def test_trap_world_matches_pybullet(cache_dir):
+    pair = Pair(TRAP, cache_dir)
+    try:
+        # from 2 m in front of the U's mouth (worlds/trap.json: back at -3.37, -1.54,
+        # opening towards +x), looking into it
+        (a, da), (b, db) = pair.render((-0.6, -1.5, EYE_Z), math.pi)
+        grey = grey_difference(a, b)
+        assert (grey > BOX_LEVELS).mean() <= BOX_OFF_SHARE and grey.mean() <= MEAN_LEVELS
+        both = check_depth_masks(da, db)
+        assert np.max(np.abs(da - db)[both] / db[both]) <= BOX_DEPTH_REL
+        # the U's back (0.2 m thick, inner face 2.77 m ahead along the axis) fills the
+        # centre of the image
+        assert float(da[240, 320]) == pytest.approx(2.77, abs=0.05)
+        assert float(da[240, 320]) == pytest.approx(float(db[240, 320]), rel=BOX_DEPTH_REL)
+    finally:
+        pair.close()
+
+
+def world_with(tmp_path, geometry, pose="0 0 0.5 0 0 0", extra=""):
+    path = tmp_path / "w.world"
+    path.write_text("""<?xml version="1.0"?>
+<sdf version="1.6"><world name="w">
+<model name="ground"><static>true</static><link name="l"><visual name="v">
+  <geometry><plane><normal>0 0 1</normal><size>20 20</size></plane></geometry>
+</visual></link></model>
+<model name="thing"><static>true</static><pose>%s</pose><link name="l"><visual name="v">
+  <geometry>%s</geometry></visual></link></model>%s
+</world></sdf>""" % (pose, geometry, extra))
+    return load_world(str(path))
+
+
+def test_unsupported_worlds_are_named(tmp_path):
+    box = "<box><size>1 1 1</size></box>"
+    assert raycam.unsupported(world_with(tmp_path, box)) is None
+    assert raycam.unsupported(world_with(tmp_path, box, "0 0 0.5 0 0 0.7")) is None  # yaw
+    cases = [
+        (world_with(tmp_path, box, "0 0 0.5 0.1 0 0"), "model thing: a box that is not upright"),
+        (world_with(tmp_path, "<cylinder><radius>0.5</radius><length>1</length></cylinder>",
+                    "0 0 0.5 0 0.2 0"), "model thing: a cylinder that is not upright"),
+        (world_with(tmp_path, "<sphere><radius>0.5</radius></sphere>"), "model thing: a sphere"),
+        (world_with(tmp_path, "<plane><normal>0 0 1</normal><size>2 2</size></plane>",
+                    "0 0 1 0 0 0"), "more than one visual plane"),
+        (world_with(tmp_path, "<plane><normal>1 0 0</normal><size>2 2</size></plane>"),
+         "model thing: a plane that does not face straight up"),
+    ]
+    for world, reason in cases:
+        assert raycam.unsupported(world) == reason
+        with pytest.raises(ValueError, match="cannot render this world: " + reason):
+            raycam.RayCamera(world, CameraModel(64, 48))
+
+
+def test_the_wall_texture_is_made_once(monkeypatch):
+    calls = []
+    real = textures.wall_texture
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(textures, "wall_texture", counting)
+    raycam._wall_image.cache_clear()
+    try:
+        world = load_world(ROOMS)
+        raycam.RayCamera(world, CameraModel(64, 48))
+        raycam.RayCamera(world, CameraModel(64, 48))
+        assert len(calls) == 1              # 17 textured walls, 6 faces each, two builds
+    finally:
+        raycam._wall_image.cache_clear()
+    assert not raycam._wall_image().flags.writeable
+
+
+def test_simulation_builds_its_camera_on_the_first_frame(monkeypatch, tmp_path):
+    from apf_explorer.sim import engine
+    from apf_explorer.sim.config import SimConfig
+    from apf_explorer.sim.robot import render_xacro
+    built = []
+    real = raycam.RayCamera
+
+    def counting(*args, **kwargs):
+        built.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(engine.raycam, "RayCamera", counting)
+    sim = engine.Simulation(SimConfig(), load_world(ROOMS),
+                            render_xacro(os.path.join(ROOT, "urdf", "robot.urdf.xacro")),
+                            cache_dir=str(tmp_path))
+    try:
+        assert sim.camera_renderer == "raycast" and built == []   # camera_process: unused
+        rgb, depth = sim.render()
+        sim.render()
+        assert built == [1] and rgb.shape == (480, 640, 3)
+        # at the spawn pose, cylinder_1 (3.49 m ahead, radius 0.5) is straight ahead of
+        # the camera (0.2 m ahead of the footprint)
+        assert float(depth[240, 320]) == pytest.approx(3.489 - 0.5 - 0.2, abs=0.03)
+    finally:
+        sim.close()
