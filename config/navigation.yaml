@@ -8,7 +8,15 @@ planner_rate: 100.0      # [Hz] simulated time; the report's planner thread
 controller_rate: 100.0   # [Hz] simulated time; the report's controller thread (Ts 10 ms)
 max_dt_factor: 5.0       # [-] a late cycle integrates at most this many nominal periods
 stale_timeout: 0.3       # [s] simulated; odometry or scan older than this stops the wheels
-warn_period: 2.0         # [s] throttle period of repeated warnings
+                         # (age from the older of receipt time and header stamp; an input
+                         # never received counts from the start); /mission/status then says
+                         # "stopped room=..: no /scan for 0.3 s ..." until fresh data returns
+max_stale_time: 30.0     # [s] simulated; an input missing (or stale) this long is lost for
+                         # good: the mission ends aborted, "no /odom for 30.0 s ...", the
+                         # robot stopped (while the wheels are held the mission is not
+                         # stepped, so its max_time would never come)
+warn_period: 2.0         # [s] throttle period of repeated warnings (and of the stopped
+                         # status line's age while the stop lasts)
 odom_frame: odom         # frame of /odom's pose, of the goals and of the published setpoints
 base_frame: robot_footprint  # robot frame; the lidar's pose in it comes from tf
 tf_timeout: 10.0         # [s] to find the lidar's pose in tf at start
@@ -97,10 +105,10 @@ stall_progress: 0.3      # [m] the progress that counts
 max_time: 900.0          # [s] simulated; the mission aborts beyond it
 
 # -- display -------------------------------------------------------------------------------
-viz_rate: 5.0            # [Hz] simulated; ~markers (force arrow, current goal, minima)
+viz_rate: 5.0            # [Hz] simulated; /navigation/markers (force arrow, goal, minima)
 force_arrow_scale: 0.5   # [m per m/s^2] length of the force arrow
-path_spacing: 0.1        # [m] between the poses of ~odom_path
-path_every: 5            # ~odom_path is published every path_every-th ~markers update
+path_spacing: 0.1        # [m] between the poses of /navigation/odom_path
+path_every: 5            # /navigation/odom_path is published every path_every-th markers update
 
 # -- profiles ------------------------------------------------------------------------------
 profiles:

@@ -16,7 +16,7 @@ topics:
   - /left_wheel_velocity_controller/command   # std_msgs/Float64 rad/s, 100 Hz, no header
   - /right_wheel_velocity_controller/command  # std_msgs/Float64 rad/s, 100 Hz, no header
   # -- controller and mission (Fig. 20, outcome) ---------------------------------------
-  - /mobile_navigation_node/tracking_error  # geometry_msgs/PointStamped, eq. 46 on B [m]
+  - /navigation/tracking_error              # std_msgs/Float64, norm of eq. 46 on B [m], 100 Hz
   - /mission/status                         # the navigation node's state line
   - /aruco_marker_publisher/markers_list    # std_msgs/UInt32MultiArray, ids seen per frame
   # -- lidar, map, frames (Fig. 16; replay in rviz) ------------------------------------

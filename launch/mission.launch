@@ -1,10 +1,12 @@
 <?xml version="1.0"?>
 <!-- The whole mission: simulator, robot_state_publisher, odometry, ArUco, navigation, mapping,
      paths for rviz, and the mission supervisor (run folder, bag, map, result, report).
-     roslaunch apf_explorer mission.launch marker_id:=8 [rviz:=true] [record:=true]
+     roslaunch apf_explorer mission.launch [marker_id:=26] [rviz:=true] [record:=true]
+     marker_id defaults to 8 (the worst case, issue 5); marker_id:=ask asks on the terminal as the
+     original did (roslaunch ignores an empty marker_id:="" and would use the default).
      The launch ends when the mission ends; the outcome is in <run_dir>/result.json. -->
 <launch>
-  <arg name="marker_id" default="" doc="id of the marker to find (0..1023: 582 room 1, 26 room 2, 8 room 3); empty = ask on the terminal"/>
+  <arg name="marker_id" default="8" doc="id of the marker to find (0..1023: 582 room 1, 26 room 2, 8 room 3; default 8, the worst case); ask (or empty, from an including launch file) = ask on the terminal as the original did; roslaunch ignores marker_id:=&quot;&quot; on its command line"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
   <arg name="rviz" default="false" doc="start rviz with rviz/mission.rviz"/>
@@ -14,15 +16,20 @@
   <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible, 2 twice real time"/>
   <arg name="odometry" default="imu" doc="odometry yaw source: imu (the report's) or passive (encoders only)"/>
   <arg name="calibration_file" default="" doc="UMBmark calibration YAML for the odometry; empty = none"/>
-  <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
+  <arg name="profile" default="default" doc="navigation parameter profile: default (tuned) or report (the report's exact gains)"/>
+  <arg name="result_file" default="" doc="the navigation node's JSON result; empty = navigation_result.json in the run folder (the supervisor writes result.json there in any case)"/>
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
   <arg name="x" default="0.0" doc="spawn x [m] (the base is 0 0 0)"/>
   <arg name="y" default="0.0" doc="spawn y [m]"/>
   <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
   <arg name="run_dir" default="" doc="folder for result.json, bag, map and report; empty = runs/date-time"/>
   <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
-  <arg name="lockstep_topics" default="[/odom, /mobile_navigation_node/setpoint]"
+  <arg name="lockstep_topics" default="[/odom, /navigation/setpoint]"
        doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
+  <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
+       doc="the simulator's parameter file (rates, sensors, noise, camera renderer)"/>
+  <arg name="faults" default=""
+       doc="absolute path of a fault schedule YAML run by the fault_injector node (config/faults.yaml shows the format); empty = no faults"/>
 
   <include file="$(find apf_explorer)/launch/sim.launch">
     <arg name="world" value="$(arg world)"/>
@@ -33,6 +40,7 @@
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="lockstep_topics" value="$(arg lockstep_topics)"/>
+    <arg name="sim_config" value="$(arg sim_config)"/>
   </include>
   <include file="$(find apf_explorer)/launch/odometry.launch">
     <arg name="odometry" value="$(arg odometry)"/>
@@ -49,10 +57,17 @@
     <arg name="profile" value="$(arg profile)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="false"/>
-    <arg name="result_file" value="$(eval run_dir + '/navigation_result.json' if run_dir else '')"/>
+    <arg name="result_file" value="$(eval result_file if result_file else (run_dir + '/navigation_result.json' if run_dir else ''))"/>
   </include>
 
   <node pkg="apf_explorer" type="path_publisher" name="path_publisher"/>
+
+  <!-- off by default; required: a bad schedule (one-line error) ends the launch -->
+  <node if="$(eval faults != '')" pkg="apf_explorer" type="fault_injector" name="fault_injector"
+        output="screen" required="true">
+    <rosparam command="load" file="$(find apf_explorer)/config/faults.yaml"/>
+    <param name="schedule" type="str" value="$(arg faults)"/>
+  </node>
 
   <node pkg="apf_explorer" type="mission_supervisor" name="mission_supervisor" output="screen"
         required="true">

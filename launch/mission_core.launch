@@ -1,10 +1,10 @@
 <?xml version="1.0"?>
 <!-- A minimal mission: simulator + odometry + navigation (no camera pipeline, mapping or rviz).
-     roslaunch apf_explorer mission_core.launch marker_id:=8 [real_time_factor:=0]
+     roslaunch apf_explorer mission_core.launch [marker_id:=26] [real_time_factor:=0]
      The marker ids come from /aruco_marker_publisher/markers_list, which this file does not start
      (launch/mission.launch adds the ArUco node). Ends when the navigation node ends. -->
 <launch>
-  <arg name="marker_id" default="" doc="id of the marker to find (0..1023); empty = ask on the terminal"/>
+  <arg name="marker_id" default="8" doc="id of the marker to find (0..1023; default 8, the worst case); ask (or empty, from an including launch file) = ask on the terminal"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
   <arg name="x" default="0.0" doc="spawn x [m]"/>
@@ -15,7 +15,7 @@
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
   <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
   <arg name="result_file" default="" doc="absolute path of the JSON result; empty = none"/>
-  <arg name="lockstep_topics" default="[/odom, /mobile_navigation_node/setpoint]"
+  <arg name="lockstep_topics" default="[/odom, /navigation/setpoint]"
        doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
 
   <include file="$(find apf_explorer)/launch/sim.launch">

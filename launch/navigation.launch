@@ -5,7 +5,7 @@
      /aruco_marker_publisher/markers_list. The node is required: when the mission ends, the launch ends. -->
 <launch>
   <arg name="marker_id" default=""
-       doc="id of the marker to find (integer 0..1023, e.g. 8, 26 or 582); empty = ask on the terminal"/>
+       doc="id of the marker to find (integer 0..1023, e.g. 8, 26 or 582); empty or ask = ask on the terminal"/>
   <arg name="profile" default="default"
        doc="parameter profile: default (tuned, config/navigation.yaml) or report (the report's exact gains)"/>
   <arg name="result_file" default="" doc="absolute path of the JSON result written at the end; empty = none"/>

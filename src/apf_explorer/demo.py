@@ -5,14 +5,24 @@ summary table and the paths. Exit status 0 when the marker was found.
 
 `--sim-only` instead drives a scripted motion with wheel commands and prints what the
 simulator measured (distance by ground truth, every sensor's rate, real-time factor).
+
+Bad input ends the demo with one line ``demo: error: ...`` and exit status 2: its own
+arguments at once (a marker id that is not an integer in 0..1023, an empty one: the
+demo runs headless and cannot ask), everything else the way a user's roslaunch meets
+it (a world file the simulator refuses, a parameter a node refuses), through the
+mission's outcome: the supervisor's result.json, or when the launch ended before the
+supervisor wrote one, the error the failing node left on the parameter server
+(apf_explorer.errors.node_errors); the demo then writes the aborted result.json itself,
+so the run folder always says what happened. Ctrl-C, SIGTERM or SIGHUP stop every
+process the demo started (apf_explorer.testing.rosenv).
 """
-import argparse
 import math
 import os
 import sys
 import time
 
-from apf_explorer.errors import UserError, run_main
+from apf_explorer.errors import ArgumentParser, UserError, node_errors, run_main
+from apf_explorer.jsonio import write_json
 from apf_explorer.testing.rosenv import RosEnv
 
 # (label, left [rad/s], right [rad/s], duration [s simulated])
@@ -66,7 +76,9 @@ def run_demo(real_time_factor, world):
         except TimeoutError as err:
             raise UserError(str(err))
         if launch.poll() is not None:
-            raise UserError("the simulator exited with status %s; see %s"
+            errors = node_errors(launch.pid, master_uri=env.uri)
+            raise UserError(errors[0]["message"] if errors else
+                            "the simulator exited with status %s; see %s"
                             % (launch.returncode, launch.log_path))
         for log in logs.values():
             log.clear()
@@ -100,13 +112,55 @@ def run_demo(real_time_factor, world):
 def run_mission(marker_id, real_time_factor, world, run_dir, wall_timeout):
     """mission.launch with recording; progress from /mission/status; the summary."""
     import json
-    import rospy
-    from std_msgs.msg import String
     from apf_explorer.supervisor import default_run_dir, summary_table
-    from apf_explorer.testing.probe import TopicLog
 
     run_dir = os.path.abspath(run_dir or default_run_dir())
-    os.makedirs(run_dir, exist_ok=True)
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+    except OSError as err:
+        raise UserError("--run-dir %r: cannot create the run folder: %s"
+                        % (run_dir, err.strerror or err))
+    path = os.path.join(run_dir, "result.json")
+    launch, errors = None, []
+    try:
+        launch, errors = _mission_launch(marker_id, real_time_factor, world, run_dir,
+                                         wall_timeout)
+    except BaseException as exc:        # interrupted or timed out: still say so
+        if not os.path.exists(path):
+            _write_aborted(path, run_dir, "interrupted before the supervisor wrote a result"
+                           if isinstance(exc, (KeyboardInterrupt, SystemExit)) else str(exc))
+        raise
+    if not os.path.exists(path):
+        reason = (errors[0]["message"] if errors else
+                  "the mission ended without a result (roslaunch status %s); see %s"
+                  % (launch.returncode, launch.log_path))
+        _write_aborted(path, run_dir, reason, errors[0].get("node") if errors else None)
+        raise UserError(reason)
+    with open(path) as fh:
+        result = json.load(fh)
+    if result.get("outcome") == "aborted" and result.get("mission_started") is False:
+        raise UserError(result.get("reason") or "the mission was aborted before it started")
+    print("\n".join(summary_table(result)))
+    for name in sorted(os.listdir(run_dir)):
+        if name != "ros":
+            print("  %s" % os.path.join(run_dir, name))
+    return 0 if result.get("outcome") == "found" else 1
+
+
+def _write_aborted(path, run_dir, reason, node=None):
+    """The aborted result.json of a launch that ended before its supervisor wrote one."""
+    result = {"outcome": "aborted", "reason": reason, "run_dir": run_dir,
+              "written_by": "demo"}
+    if node:
+        result["failed_node"] = node
+    write_json(path, result)
+
+
+def _mission_launch(marker_id, real_time_factor, world, run_dir, wall_timeout):
+    """Run mission.launch until it ends; returns (launch, errors its nodes left)."""
+    import rospy
+    from std_msgs.msg import String
+    from apf_explorer.testing.probe import TopicLog
     with RosEnv(log_dir=os.path.join(run_dir, "ros")) as env:
         args = dict(marker_id=marker_id, real_time_factor=real_time_factor, record="true",
                     run_dir=run_dir)
@@ -135,22 +189,23 @@ def run_mission(marker_id, real_time_factor, world, run_dir, wall_timeout):
             time.sleep(0.5)
         if tty:
             print()
+        errors = node_errors(launch.pid, master_uri=env.uri)
         rospy.signal_shutdown("demo done")
-    path = os.path.join(run_dir, "result.json")
-    if not os.path.exists(path):
-        raise UserError("the mission ended without a result (roslaunch status %s); see %s"
-                        % (launch.returncode, launch.log_path))
-    with open(path) as fh:
-        result = json.load(fh)
-    print("\n".join(summary_table(result)))
-    for name in sorted(os.listdir(run_dir)):
-        if name != "ros":
-            print("  %s" % os.path.join(run_dir, name))
-    return 0 if result.get("outcome") == "found" else 1
+    return launch, errors
+
+
+def checked_marker_id(text):
+    """--marker-id: an integer id in 0..1023 (the navigation node's own check)."""
+    from apf_explorer.navigation.mission import ARUCO_ORIGINAL_MAX_ID, parse_marker_id
+    if text.strip().lower() in ("", "ask"):
+        raise UserError("--marker-id=%r: the demo runs headless and cannot ask; expected an "
+                        "integer id in 0..%d (DICT_ARUCO_ORIGINAL), e.g. 8, 26 or 582"
+                        % (text, ARUCO_ORIGINAL_MAX_ID))
+    return parse_marker_id(text, "--marker-id")
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
     parser.add_argument("--marker-id", default="8", help="marker to search (default 8, the worst case)")
     parser.add_argument("--real-time-factor", type=float, default=0.0,
                         help="sim pacing: 0 as fast as possible (default), 1 real time")
@@ -161,10 +216,16 @@ def main(argv=None):
     parser.add_argument("--sim-only", action="store_true",
                         help="only the simulator and a scripted motion (no mission)")
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
+        parser.error("--real-time-factor=%r: expected a number >= 0" % args.real_time_factor)
+    if not args.wall_timeout > 0:
+        parser.error("--wall-timeout=%r: expected seconds > 0" % args.wall_timeout)
+    # roslaunch runs the nodes in ROS_HOME: a relative path would be looked up there
+    args.world = os.path.abspath(args.world) if args.world else ""
     if args.sim_only:
         run_main(lambda: run_demo(args.real_time_factor, args.world), "demo")
-    run_main(lambda: run_mission(args.marker_id, args.real_time_factor, args.world,
-                                 args.run_dir, args.wall_timeout), "demo")
+    run_main(lambda: run_mission(checked_marker_id(args.marker_id), args.real_time_factor,
+                                 args.world, args.run_dir, args.wall_timeout), "demo")
 
 
 if __name__ == "__main__":

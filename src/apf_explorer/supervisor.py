@@ -14,6 +14,18 @@ It owns the run folder of a mission and what happens around the navigation node:
   (``report.md`` and figures) and prints a summary table and the paths it wrote;
 - exits 0 when the mission ended ``found`` or ``not_found``, 1 otherwise, which ends
   the launch (roslaunch itself exits 0 either way: wrappers read ``result.json``).
+
+Bad input (a marker id, a world file or a parameter a node refuses): the node prints
+one line and exits 2, leaving the line on the parameter server
+(:func:`apf_explorer.errors.report_node_error`); the supervisor picks it up within a
+second (also after roslaunch shut everything down because the simulator, a required
+node, died) and ends the mission ``aborted`` with that line as the reason. A mission
+that never started (no status from the navigation node yet, or simulated time still 0:
+the simulator did not get going) leaves only ``result.json``
+in the run folder (``outcome: aborted``, ``reason``, ``mission_started: false``): no
+bag, map or report, and instead of the summary table one line. Every run folder the
+supervisor creates therefore ends with a result.json saying what happened; a launch
+that ends before the supervisor got going leaves no run folder at all.
 """
 import json
 import math
@@ -24,9 +36,12 @@ import sys
 import threading
 import time
 
+from apf_explorer.jsonio import read_json, write_json
+
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NAV_NODE = "/mobile_navigation_node"
 OK_OUTCOMES = ("found", "not_found")
+NOT_STARTED = "starting"   # the status until the navigation node publishes its first one
 
 
 def default_run_dir(now=None):
@@ -100,11 +115,20 @@ class Supervisor:
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
         topics = (checked_record_topics(self.record_config, self.record_images)
                   if self.record else [])
-        os.makedirs(self.run_dir, exist_ok=True)
+        from apf_explorer.errors import UserError, launched_node_name
+        try:
+            os.makedirs(self.run_dir, exist_ok=True)
+        except OSError as err:
+            raise UserError("parameter ~run_dir=%r: cannot create the run folder: %s"
+                            % (self.run_dir, err.strerror or err))
+        # errors of the nodes of this launch (roslaunch is the parent), else since now
+        self._launch_pid = os.getppid() if launched_node_name() else None
+        self._start_wall = time.time()
+        self.node_error = None        # the first error a node of this launch left
         rospy.set_param("/mission/run_dir", self.run_dir)
         self.tty = sys.stdout.isatty()
         self._lock = threading.Lock()
-        self.status = "starting"
+        self.status = NOT_STARTED
         self.result = None
         self.rtf = float("nan")
         self.contacts = 0
@@ -127,6 +151,17 @@ class Supervisor:
         rospy.Subscriber("sim/contacts", UInt32, self._on_contacts, queue_size=2)
         self._line("run folder %s%s" % (self.run_dir, ", recording %d topics" % len(topics)
                                          if topics else ""), final=True)
+
+    @property
+    def started(self):
+        """Whether the navigation node has published a status (it does once it has its
+        parameters and the target id)."""
+        return self.status != NOT_STARTED
+
+    def mission_started(self):
+        """The navigation node is up and simulated time runs (the simulator loaded its
+        world): what happens from here on is a mission, with a map, bag and report."""
+        return self.started and self.rospy.get_time() > 0.0
 
     # -- callbacks ------------------------------------------------------------------------
     def _on_status(self, msg):
@@ -159,10 +194,14 @@ class Supervisor:
 
     # -- progress -------------------------------------------------------------------------
     def _line(self, text, final=False):
+        # a line in place only replaces the previous one in place: not another node's
+        # line or prompt (the navigation node may be asking for the marker id)
         if self.tty and not final:
             sys.stdout.write("\r\033[K" + text)
-        elif self.tty:
+            self._in_place = True
+        elif self.tty and getattr(self, "_in_place", False):
             sys.stdout.write("\r\033[K" + text + "\n")
+            self._in_place = False
         else:
             sys.stdout.write(text + "\n")
         sys.stdout.flush()
@@ -173,13 +212,28 @@ class Supervisor:
         return "[mission] %-60s t=%7.1f s  RTF %4.2f  driven %6.1f m  contacts %d" % (
             status[:60], self.rospy.get_time(), self.rtf, dist, self.contacts)
 
+    def _check_node_errors(self):
+        """The first error a node of this launch left on the parameter server, or None."""
+        from apf_explorer.errors import node_errors
+        if self.node_error is None:
+            errors = [e for e in node_errors(self._launch_pid, caller_id=self.rospy.get_name())
+                      if e.get("node") != self.rospy.get_name() and
+                      (self._launch_pid is not None or e.get("time", 0) >= self._start_wall)]
+            if errors:
+                self.node_error = errors[0]
+        return self.node_error
+
     def _navigation_alive(self):
         import rosgraph
         try:
             state = rosgraph.Master("/mission_supervisor").getSystemState()
         except Exception:  # noqa: BLE001 - master gone: the launch is ending
             return False
-        return any(NAV_NODE in nodes for group in state for _, nodes in group)
+        if not any(NAV_NODE in nodes for group in state for _, nodes in group):
+            return False
+        # a killed process stays registered with the master: ask the node itself
+        from apf_explorer.faults.graph import node_alive
+        return node_alive(NAV_NODE, "/mission_supervisor")
 
     # -- main ---------------------------------------------------------------------------------
     def run(self):
@@ -197,6 +251,8 @@ class Supervisor:
                 break
             now = time.monotonic()
             if now - last_print >= 1.0:
+                if self._check_node_errors() is not None:
+                    break
                 alive = self._navigation_alive()
                 seen_nav = seen_nav or alive
                 if seen_nav and not alive:
@@ -210,25 +266,35 @@ class Supervisor:
                     reason = "the navigation node did not start within %.0f s" % self.startup_timeout
                     break
                 last_print = now
-            if self.tty:
-                if now - last_plain >= self.progress_period:
+            if self.tty:    # in place, once the navigation node is past its prompt
+                if self.started and now - last_plain >= self.progress_period:
                     self._line(self._progress())
                     last_plain = now
             elif now - last_plain >= 10.0:
                 self._line(self._progress())
                 last_plain = now
         if result is None:
-            result = self._result_from_navigation(reason)
+            # after a shutdown too: roslaunch ends everything when the simulator dies
+            error = self._check_node_errors()
+            result = (self._result_from_error(error) if error is not None
+                      else self._result_from_navigation(reason))
         return self.finish(result)
+
+    def _result_from_error(self, error):
+        """``aborted`` with a node's one-line error as the reason."""
+        return {"outcome": "aborted", "reason": error["message"],
+                "failed_node": error.get("node"),
+                "sim_time_s": round(self.rospy.get_time(), 3)}
 
     def _result_from_navigation(self, reason):
         """The navigation node's result file in the run folder, else its last status."""
-        path = os.path.join(self.run_dir, "navigation_result.json")
-        try:
-            with open(path) as fh:
-                return json.load(fh)
-        except (OSError, ValueError):
-            pass
+        if not self.mission_started():
+            return {"outcome": "aborted",
+                    "reason": reason or "shut down before the mission started",
+                    "sim_time_s": round(self.rospy.get_time(), 3)}
+        result = read_json(os.path.join(self.run_dir, "navigation_result.json"))
+        if result is not None:
+            return result
         with self._lock:
             status = self.status
         if status.startswith("done") and ": " in status:
@@ -245,9 +311,17 @@ class Supervisor:
         result = dict(result)
         result["contacts"] = self.contacts
         result["run_dir"] = self.run_dir
+        if not self.mission_started():
+            return self._finish_unstarted(result)
         self._line(self._progress(), final=True)
         written = []
-        if self.save_map:
+        # roslaunch is ending everything (Ctrl-C, a required node died): the mapping node
+        # goes at the same time and this node gets SIGTERM 15 s after SIGINT, so only
+        # what the result needs: the bag closed, result.json
+        interrupted = self.rospy.is_shutdown()
+        if self.save_map and interrupted:
+            self._line("map not saved: the launch is shutting down", final=True)
+        elif self.save_map:
             map_base = os.path.join(self.run_dir, "map")
             saver = subprocess.run(["rosrun", "apf_explorer", "map_saver", "-f", map_base,
                                     "--timeout", "10"], capture_output=True, text=True)
@@ -257,17 +331,16 @@ class Supervisor:
                 self._line("map not saved: %s" % (saver.stderr.strip().splitlines() or ["?"])[-1],
                            final=True)
         if self._recorder is not None:
-            self._stop_recorder()
+            self._stop_recorder(close_timeout=8.0 if interrupted else 60.0)
             if os.path.exists(self.bag):
                 written.append(self.bag)
                 result["bag"] = self.bag
-        path = os.path.join(self.run_dir, "result.json")
-        with open(path + ".tmp", "w") as fh:
-            json.dump(result, fh, indent=2)
-            fh.write("\n")
-        os.replace(path + ".tmp", path)
+        path = self._write_result(result)
         written.insert(0, path)
-        if self.analyze and result.get("bag"):
+        if self.analyze and result.get("bag") and interrupted:
+            self._line("not analysed (shutting down); later: rosrun apf_explorer analyze_bag "
+                       "%s --out %s" % (result["bag"], self.run_dir), final=True)
+        elif self.analyze and result.get("bag"):
             report = subprocess.run(["rosrun", "apf_explorer", "analyze_bag", result["bag"],
                                      "--out", self.run_dir], capture_output=True, text=True)
             if report.returncode == 0:
@@ -281,7 +354,26 @@ class Supervisor:
             self._line("wrote %s" % item, final=True)
         return 0 if result.get("outcome") in OK_OUTCOMES else 1
 
-    def _stop_recorder(self):
+    def _finish_unstarted(self, result):
+        """A mission that never started: result.json only (no bag, map or report), one line."""
+        result["mission_started"] = False
+        if self._recorder is not None:
+            self._stop_recorder(close_timeout=5.0)   # it may not have opened the bag yet
+            for path in (self.bag, self.bag + ".active"):
+                if os.path.exists(path):
+                    os.remove(path)
+            log = os.path.join(self.run_dir, "rosbag.log")
+            if os.path.exists(log) and os.path.getsize(log) == 0:
+                os.remove(log)
+        path = self._write_result(result)
+        self._line("mission aborted before it started: %s (wrote %s)"
+                   % (result.get("reason"), path), final=True)
+        return 1
+
+    def _write_result(self, result):
+        return write_json(os.path.join(self.run_dir, "result.json"), result)
+
+    def _stop_recorder(self, close_timeout=60.0):
         """SIGINT so rosbag closes the bag (renames .bag.active), then wait."""
         proc = self._recorder
         self._recorder = None
@@ -294,7 +386,7 @@ class Supervisor:
                 proc.wait(5)
         # `rosbag record` is a wrapper: its C++ recorder may still be closing the bag
         # (renaming mission.bag.active) after the wrapper has exited
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + close_timeout
         while time.monotonic() < deadline and (
                 os.path.exists(self.bag + ".active") or not os.path.exists(self.bag)):
             time.sleep(0.2)

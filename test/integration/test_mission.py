@@ -1,24 +1,111 @@
-"""Integration: the whole mission.launch (camera + ArUco, mapping, navigation, recording,
-supervisor) for marker 582 ends by itself and leaves the run folder complete."""
+"""Integration: whole missions through mission.launch (simulator with the real camera,
+the ArUco node, mapping, navigation, supervisor), headless, as fast as possible
+(real_time_factor 0) with the launch file's default lockstep on /odom and
+/navigation/setpoint, each on its own simulator:
+
+- for each of 582, 26 and 8 (issue 5): the right id read in the right room after the
+  rooms before it, back at base (ground truth within 0.5 m of the origin at the end),
+  /sim/contacts unchanged over the mission;
+- an id that is not in the world (99): outcome not_found after all three rooms, back at
+  base, no contact;
+- the 582 run also records (record:=true) and must leave a complete run folder: result,
+  bag, map, report with its figures.
+
+Bounds: 0.5 m and zero contacts from issue 5. The simulated-time limits are generous
+(about twice the times measured by bench/mission). Wall-clock figures are only
+timeouts: on the loaded 2-core machine a mission runs at a real-time factor of 0.3-0.5.
+"""
 import json
-import os
+import math
+from dataclasses import dataclass
 
-from apf_explorer.testing.probe import wait_until
+import pytest
+from nav_msgs.msg import Odometry
+from std_msgs.msg import String, UInt32
+
+from apf_explorer.testing.probe import TopicLog, wait_until
+
+BASE_TOLERANCE = 0.5        # [m] issue 5: ground truth this close to the origin at the end
+ROOMS = ['room1', 'room2', 'room3']
+# (marker id, room it is in, simulated-time limit [s]); measured (bench/mission): 582
+# ~45 s, 26 ~125 s, 8 ~170 s; 99 explores all three rooms, ~200 s
+CASES = [(582, 'room1', 150.0), (26, 'room2', 300.0), (8, 'room3', 400.0)]
+ABSENT_ID, ABSENT_LIMIT = 99, 500.0
+WALL_PER_SIM = 8.0          # [s wall per s simulated] timeout only (RTF 0.125)
+WALL_STARTUP = 300.0        # [s wall] start-up, map saving, bag analysis
 
 
-def test_mission_582_run_folder(ros_env, tmp_path):
-    run_dir = tmp_path / "run"
-    launch = ros_env.launch("mission.launch", log_name="mission_582.log", marker_id="582",
-                            real_time_factor="0", record="true", run_dir=str(run_dir))
+@dataclass
+class MissionRun:
+    result: dict                # the supervisor's result.json
+    statuses: list              # /mission/status lines, in order
+    contacts: tuple             # (first, last) /sim/contacts values
+    final_xy: tuple             # ground truth at the end [m]
+    log: str                    # roslaunch's log path
+
+
+def run_mission(env, run_dir, marker_id, sim_limit, **launch_args):
+    """mission.launch for ``marker_id`` until it ends by itself; what the simulator and
+    the mission said (ground truth and contacts read here, never by the navigation)."""
+    contacts = TopicLog('/sim/contacts', UInt32)
+    truth = TopicLog('/ground_truth/odom', Odometry, keep=False)
+    status = TopicLog('/mission/status', String)
+    launch = env.launch('mission.launch', log_name='mission_%s.log' % marker_id,
+                        marker_id=str(marker_id), real_time_factor='0',
+                        run_dir=str(run_dir), **launch_args)
     try:
-        # generous: about 45 s of simulated time, at a real-time factor of 0.4 on a loaded machine
-        wait_until(lambda: launch.poll() is not None, 900, "mission.launch to end by itself")
+        wait_until(lambda: launch.poll() is not None, WALL_STARTUP + WALL_PER_SIM * sim_limit,
+                   "mission.launch for %s to end by itself (log %s)" % (marker_id,
+                                                                       launch.log_path))
     finally:
-        ros_env.terminate(launch)
-    result = json.loads((run_dir / "result.json").read_text())
-    assert result["outcome"] == "found", result
-    assert result["found_in_room"] == "room1"
-    assert result["contacts"] == 0
-    for name in ("mission.bag", "map.pgm", "map.yaml", "map.png", "report.md", "fig17_path.png"):
-        assert (run_dir / name).exists(), name
-    assert "| Mission time" in (run_dir / "report.md").read_text()
+        env.terminate(launch)
+        for log in (contacts, truth, status):
+            log.unregister()
+    result_path = run_dir / 'result.json'
+    assert result_path.exists(), open(launch.log_path).read()[-3000:]
+    values = [m.data for m in contacts.messages()]
+    assert values and truth.last is not None, "no /sim/contacts or ground truth received"
+    p = truth.last.pose.pose.position
+    return MissionRun(json.loads(result_path.read_text()), [m.data for m in status.messages()],
+                      (values[0], values[-1]), (p.x, p.y), launch.log_path)
+
+
+def check_back_at_base_without_contact(run, sim_limit):
+    assert 0.0 < run.result['sim_time_s'] < sim_limit, run.result
+    assert run.contacts[0] == run.contacts[1] == run.result['contacts'], run.contacts
+    assert math.hypot(*run.final_xy) < BASE_TOLERANCE, run.final_xy
+    assert run.statuses and run.statuses[-1].startswith('done'), run.statuses[-3:]
+
+
+@pytest.mark.parametrize('marker_id, room, sim_limit', CASES, ids=lambda v: str(v))
+def test_mission_reads_the_id_in_its_room_and_returns_to_base(ros_env, tmp_path, marker_id,
+                                                              room, sim_limit):
+    record = marker_id == 582               # the short one also checks the run folder
+    run_dir = tmp_path / 'run'
+    run = run_mission(ros_env, run_dir, marker_id, sim_limit,
+                      record='true' if record else 'false')
+    r = run.result
+    assert r['outcome'] == 'found', r
+    assert r['target_id'] == marker_id and r['found_in_room'] == room, r
+    assert r['rooms_visited'] == ROOMS[:ROOMS.index(room) + 1], r
+    assert marker_id in r['ids_seen']
+    # each earlier room ended on reading its own id (not the target), then the next
+    explored = [s.split(':')[0] for s in run.statuses if s.startswith('explore ')]
+    assert explored and explored[-1] == 'explore room=%s' % room, explored
+    check_back_at_base_without_contact(run, sim_limit)
+    if record:
+        for name in ('mission.bag', 'map.pgm', 'map.yaml', 'map.png', 'report.md',
+                     'fig17_path.png', 'fig20_tracking_error.png'):
+            assert (run_dir / name).exists(), name
+        report = (run_dir / 'report.md').read_text()
+        assert '| Mission time' in report
+        assert '`/navigation/tracking_error` is not in the bag' not in report
+
+
+def test_absent_id_is_not_found_after_all_rooms_and_back_at_base(ros_env, tmp_path):
+    run = run_mission(ros_env, tmp_path / 'run', ABSENT_ID, ABSENT_LIMIT, record='false')
+    r = run.result
+    assert r['outcome'] == 'not_found', r
+    assert r['found_in_room'] is None and r['rooms_visited'] == ROOMS, r
+    assert ABSENT_ID not in r['ids_seen']
+    check_back_at_base_without_contact(run, ABSENT_LIMIT)

@@ -5,8 +5,12 @@
   from ground truth + marker geometry; nothing renders the camera). It must read 582 in
   room 1, come back to the base (ground truth within 0.5 m of the origin) with
   /sim/contacts at 0, stop, write its result and end the launch.
-- Bad marker ids (abc, -1, 5000, unset without a terminal): one line on stderr, exit
-  status 2, no wheel command ever published.
+  It also shows /navigation/setpoint, /navigation/markers, /navigation/odom_path, one
+  /navigation/scan_to_command_latency per tracked wheel command and its result on
+  /mission/result, and never reports a stale-input stop.
+- Bad marker ids (abc, -1, 5000, unset without a terminal) and an unknown profile: one
+  line on stderr, exit status 2, no wheel command ever published; profile:=report
+  through navigation.launch gives the report's exact gains.
 
 Bounds: the issue's 0.5 m at base and zero contacts; the simulated-time limit is
 generous (the mission takes about 60 s simulated; 150 s allowed). Wall-clock numbers
@@ -34,6 +38,9 @@ NODE = '/mobile_navigation_node'
 BASE_TOLERANCE = 0.5       # [m] issue 5: ground truth within 0.5 m of the origin at the end
 MISSION_SIM_LIMIT = 150.0  # [s] simulated; measured ~60 s for 582
 WALL_LIMIT = 600.0         # [s] wall-clock timeout only (loaded 2-core machine)
+LATENCY_MEDIAN_LIMIT = 0.06  # [s] simulated: scan 25 ms + planner 10 ms + controller 10 ms
+CLOCK_SKEW = 0.005         # [s] a scan may reach the node before the /clock tick of its
+                           # stamp (separate connections; 400 Hz clock: 2 ticks)
 
 
 @pytest.fixture
@@ -77,15 +84,50 @@ def test_bad_marker_id_one_line_error_before_moving(ros_env, wheel_logs, marker_
     assert all(w.count == 0 for w in wheel_logs)
 
 
-def test_bad_marker_id_through_the_launch_file_ends_it(ros_env, wheel_logs):
-    launch = ros_env.launch('navigation.launch', log_name='nav_launch_abc.log', marker_id='abc')
+@pytest.mark.parametrize("args, expected", [
+    (dict(marker_id='abc'), ["~marker_id='abc'", '0..1023']),
+    (dict(marker_id='8', profile='fast'), ["~profile='fast'", "'default', 'report'"]),
+])
+def test_bad_marker_id_or_profile_through_the_launch_file_ends_it(ros_env, wheel_logs, args,
+                                                                  expected):
+    launch = ros_env.launch('navigation.launch', log_name='nav_launch_%s.log'
+                            % '_'.join(args.values()), **args)
     wait_until(lambda: launch.poll() is not None, 90.0,
                "navigation.launch to end (log %s)" % launch.log_path)
     log = open(launch.log_path).read()
     errors = [l for l in log.splitlines() if 'navigation: error:' in l]
-    assert len(errors) == 1 and "'abc'" in errors[0], log
+    assert len(errors) == 1 and all(e in errors[0] for e in expected), log
     assert 'exit code 2' in log and 'Traceback' not in log
     assert all(l.count == 0 for l in wheel_logs)
+
+
+def launch_params(*argv):
+    """The parameter server navigation.launch would set up, as a get_param."""
+    import roslaunch.config
+    from roslaunch.xmlloader import XmlLoader
+    cfg = roslaunch.config.ROSLaunchConfig()
+    XmlLoader().load(os.path.join(ROOT, 'launch', 'navigation.launch'), cfg,
+                     argv=['roslaunch'] + list(argv), verbose=False)
+    values = {k: v.value for k, v in cfg.params.items()}
+
+    def get(name, default=None):
+        full = NODE + '/' + name.lstrip('~')
+        if full in values:
+            return values[full]
+        sub = {k[len(full) + 1:]: v for k, v in values.items() if k.startswith(full + '/')}
+        return sub or default
+    return get
+
+
+def test_report_profile_through_the_launch_file_has_the_reports_gains():
+    from apf_explorer.navigation.node import read_params
+    rep = read_params(launch_params('profile:=report', 'marker_id:=8'))
+    g, c = rep['gains'], rep['controller']
+    # technical report 6.1.4 and 6.2.2: k_a 1.6, k_r 0.08, k 2.5, k1 = k2 = 0.1, b 0.1
+    assert (g['k_a'], g['k_r'], g['k_d'], c['k1'], c['k2'], c['b']) == (
+        1.6, 0.08, 2.5, 0.1, 0.1, 0.1)
+    default = read_params(launch_params('marker_id:=8'))
+    assert default['profile'] == 'default' and default['gains']['k_a'] != 1.6
 
 
 @pytest.fixture
@@ -102,9 +144,12 @@ def test_short_mission_582_found_in_room1_home_no_contact(ros_env, marker_double
     contacts = TopicLog('/sim/contacts', UInt32, keep=False)
     truth = TopicLog('/ground_truth/odom', Odometry, keep=False)
     status = TopicLog('/mission/status', String)
-    setpoints = TopicLog(NODE + '/setpoint', Odometry)
-    markers = TopicLog(NODE + '/markers', MarkerArray)
-    path = TopicLog(NODE + '/odom_path', Path, keep=False)
+    setpoints = TopicLog('/navigation/setpoint', Odometry)
+    markers = TopicLog('/navigation/markers', MarkerArray)
+    path = TopicLog('/navigation/odom_path', Path, keep=False)
+    latency = TopicLog('/navigation/scan_to_command_latency', Float64)
+    errors = TopicLog('/navigation/tracking_error', Float64)
+    published = TopicLog('/mission/result', String)
     launch = ros_env.launch('mission_core.launch', log_name='mission_582.log', marker_id='582',
                             real_time_factor='0', result_file=result_file)
     try:
@@ -130,6 +175,8 @@ def test_short_mission_582_found_in_room1_home_no_contact(ros_env, marker_double
     texts = [m.data for m in status.messages()]
     assert any(t.startswith('explore room=room1') for t in texts)
     assert texts[-1].startswith('done')
+    assert not any(t.startswith('stopped') for t in texts), texts   # no false stale stop
+    assert published.last is not None and json.loads(published.last.data) == result
     # what it shows: setpoints at the controller's rate (simulated time, loose bound for
     # a loaded machine), goals and the force arrow, the odometry path
     rate = rate_of([m.header.stamp.to_sec() for m in setpoints.messages()])
@@ -137,3 +184,8 @@ def test_short_mission_582_found_in_room1_home_no_contact(ros_env, marker_double
     namespaces = {m.ns for arr in markers.messages() for m in arr.markers}
     assert {'goals', 'apf_force'} <= namespaces
     assert path.last is not None and len(path.last.poses) > 50
+    # one latency per tracked wheel command: the scan is at most one scan period (25 ms)
+    # plus a planner and a controller cycle (10 ms each) old, with slack for lockstep
+    values = [m.data for m in latency.messages()]
+    assert len(values) > 0.9 * min(wheel_logs[0].count, errors.count), (len(values),)
+    assert min(values) >= -CLOCK_SKEW and sorted(values)[len(values) // 2] < LATENCY_MEDIAN_LIMIT

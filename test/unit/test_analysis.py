@@ -172,13 +172,13 @@ def mission_bag(path, topics=ALL, odom_error=lambda t: (np.full_like(t, OFFSET[0
         PS = b.T("geometry_msgs/msg/PointStamped")
         for k in range(int(T * 100) + 1):
             t = start + k / 100.0
-            b.add(t + LATENCY, "/mobile_navigation_node/tracking_error",
+            b.add(t + LATENCY, "/navigation/tracking_error",
                   "geometry_msgs/msg/PointStamped",
                   PS(header=b.header(t, "odom"),
                      point=b.vec(TRACK[0], TRACK[1], 0.0, "geometry_msgs/msg/Point")))
     if "track_norm" in topics:        # the tracking error as its norm only (Float64)
         for k in range(int(T * 100) + 1):
-            b.add(start + k / 100.0, "/mobile_navigation_node/tracking_error",
+            b.add(start + k / 100.0, "/navigation/tracking_error",
                   "std_msgs/msg/Float64", b.T("std_msgs/msg/Float64")(data=math.hypot(*TRACK)))
     if "contacts" in topics:
         U32 = b.T("std_msgs/msg/UInt32")
@@ -405,7 +405,7 @@ def test_known_metrics_and_every_figure(imu_run, tmp_path):
     for topic, hz in (("/odom", 200), ("/ground_truth/odom", 100), ("/imu", 150),
                       ("/joint_states", 50), ("/scan", 40), ("/diff_wheels/vel", 200),
                       ("/left_wheel_velocity_controller/command", 100),
-                      ("/mobile_navigation_node/tracking_error", 100), ("/sim/contacts", 10)):
+                      ("/navigation/tracking_error", 100), ("/sim/contacts", 10)):
         assert rates[topic].rate == pytest.approx(hz, rel=1e-6), topic
         assert rates[topic].nominal == hz
     assert rates["/odom"].basis == "header stamps"
@@ -448,12 +448,12 @@ def test_missing_topics_are_reported_not_fatal(tmp_path):
     assert set(run.missing) == {"/ground_truth/odom", "/diff_wheels/vel", "/joint_states",
                                 "/left_wheel_velocity_controller/command",
                                 "/right_wheel_velocity_controller/command",
-                                "/mobile_navigation_node/tracking_error", "/sim/contacts",
+                                "/navigation/tracking_error", "/sim/contacts",
                                 "/scan"}
     assert [os.path.basename(f) for f in figures] == ["fig17_path.png"]   # odometry only
     text = open(report).read()
     assert "`/ground_truth/odom` is not in the bag" in text
-    assert "`/mobile_navigation_node/tracking_error` is not in the bag" in text
+    assert "`/navigation/tracking_error` is not in the bag" in text
     assert "Fig. 20" in text and "**missing**" in text
     assert "| Contacts | not recorded |" in text
 
@@ -462,7 +462,7 @@ def test_tracking_error_recorded_as_its_norm(tmp_path):
     path = mission_bag(str(tmp_path / "norm.bag"), topics=("odom", "track_norm"))
     report, figures, (run,) = analyse([path], out=str(tmp_path / "out"), world="none")
     assert run.tracking.stats.mean == pytest.approx(0.5) and run.tracking.stats.n == 1001
-    assert "/mobile_navigation_node/tracking_error" not in run.missing
+    assert "/navigation/tracking_error" not in run.missing
     assert any(f.endswith("fig20_tracking_error.png") for f in figures)
     assert "norm of the tracking error only" in open(report).read()
 

@@ -7,8 +7,10 @@ kinematic_world.py (unicycle, lidar cast against the rooms' walls, marker visibi
 for exploration, clearance and local-minimum escapes.
 """
 import io
+import json
 import math
 import os
+import types
 
 import numpy as np
 import pytest
@@ -98,18 +100,20 @@ def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
 IDEAL_MARKERS = {582: (7.8, -7.0), 26: (-7.5, -6.0), 8: (7.5, 5.0)}
 
 
-@pytest.mark.parametrize("target, room, visited", [
-    (582, 'room1', ['room1']),
-    (26, 'room2', ['room1', 'room2']),
-    (8, 'room3', ['room1', 'room2', 'room3']),
+@pytest.mark.parametrize("target, room, visited, seen", [
+    (582, 'room1', ['room1'], [582]),
+    (26, 'room2', ['room1', 'room2'], [582, 26]),
+    (8, 'room3', ['room1', 'room2', 'room3'], [582, 26, 8]),
 ])
-def test_each_target_is_found_in_its_room_then_home(target, room, visited):
+def test_each_target_is_found_in_its_room_then_home(target, room, visited, seen):
     mission, _ = default_mission(target)
     trace = ideal_run(mission, IDEAL_MARKERS)
     assert mission.done and mission.outcome == 'found'
     assert mission.found_in_room == room
     assert mission.rooms_visited == visited
-    assert mission.ids_seen == [i for i in (582, 26, 8) if i in IDEAL_MARKERS][:len(visited)]
+    # the earlier rooms' ids were read (and ended those rooms) before the target's
+    assert mission.ids_seen == seen
+    assert mission.result()['ids_seen'] == seen
     t, x, y = trace[-1][:3]
     assert math.hypot(x, y) < 0.3                      # home at the base
     res = mission.result(1.0)
@@ -285,9 +289,10 @@ class Tty(io.StringIO):
         return True
 
 
-def test_marker_id_asked_on_a_terminal_until_valid():
+@pytest.mark.parametrize("param", ['', 'ask', ' ASK '])
+def test_marker_id_asked_on_a_terminal_until_valid(param):
     out = io.StringIO()
-    got = navnode.resolve_marker_id(lambda n, d=None: '', Tty("abc\n-5\n26\n"), out)
+    got = navnode.resolve_marker_id(lambda n, d=None: param, Tty("abc\n-5\n26\n"), out)
     assert got == 26
     text = out.getvalue()
     assert text.count(navnode.PROMPT) == 3
@@ -297,6 +302,8 @@ def test_marker_id_asked_on_a_terminal_until_valid():
 def test_marker_id_unset_without_terminal_or_bad_param_is_an_error():
     with pytest.raises(ParamError, match="not a terminal"):
         navnode.resolve_marker_id(lambda n, d=None: '', io.StringIO("8\n"), io.StringIO())
+    with pytest.raises(ParamError, match="'ask' and stdin is not a terminal"):
+        navnode.resolve_marker_id(lambda n, d=None: 'ask', io.StringIO("8\n"), io.StringIO())
     with pytest.raises(ParamError, match="~marker_id"):
         navnode.resolve_marker_id(lambda n, d=None: 'abc', Tty("8\n"), io.StringIO())
     with pytest.raises(ParamError, match="end of input"):
@@ -326,6 +333,8 @@ def test_yaml_defaults_and_report_profile():
     ({'base': [0]}, '~base'),
     ({'escape_side_rule': 'left'}, '~escape_side_rule'),
     ({'random_min': 3.0, 'random_max': 2.0}, '~random_min'),
+    ({'max_stale_time': 0.2}, '~max_stale_time'),          # not above stale_timeout
+    ({'max_stale_time': -1.0}, '~max_stale_time'),
 ])
 def test_bad_parameters_are_one_line_errors(overrides, name):
     with pytest.raises(ParamError) as err:
@@ -340,3 +349,68 @@ def test_parse_rooms_defaults():
     assert rooms[1].direction == pytest.approx((0.6, 0.8)) and rooms[1].max_steps == 2
     with pytest.raises(ParamError, match='unique'):
         parse_rooms([{'name': 'r', 'goal': [1, 2]}, {'name': 'r', 'goal': [0, 0]}])
+
+
+# ------------------------------------------------------- a thread's error ends the mission
+class FakePublisher:
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg.data)
+
+
+def bare_node(monkeypatch, tmp_path, planner, controller):
+    """A NavigationNode without ROS (rospy's clock and logging faked) whose planner and
+    controller loops are ``planner`` and ``controller``."""
+    import threading
+    from apf_explorer.navigation.safety import InputWatch
+    node = navnode.NavigationNode.__new__(navnode.NavigationNode)
+    node.mission, _ = default_mission(8)
+    node.cfg = {'result_file': str(tmp_path / 'result.json')}
+    node._lock, node._status_lock = threading.Lock(), threading.Lock()
+    node._finished = threading.Event()
+    node._failure = node._exit_reason = node._wall_start = node._status_text = None
+    node.watch = InputWatch(0.3)
+    for name in ('p_left', 'p_right', 'p_status', 'p_result'):
+        setattr(node, name, FakePublisher())
+    node._planner_loop, node._controller_loop = planner, controller
+    errors = []
+    monkeypatch.setattr(navnode.rospy, 'get_time', lambda: 12.5)
+    monkeypatch.setattr(navnode.rospy, 'is_shutdown', lambda: False)
+    monkeypatch.setattr(navnode.rospy, 'loginfo', lambda *a: None)
+    monkeypatch.setattr(navnode.rospy, 'logerr', lambda fmt, *a: errors.append(fmt % a))
+    return node, errors
+
+
+def test_controller_error_stops_the_wheels_and_aborts_with_the_reason(monkeypatch, tmp_path,
+                                                                      capsys, caplog):
+    def controller():
+        node.p_left.publish(types.SimpleNamespace(data=5.0))   # driving, then a bug
+        return 1.0 / 0.0
+    node, errors = bare_node(monkeypatch, tmp_path, lambda: node._finished.wait(10.0),
+                             controller)
+    assert node.run() == 1
+    reason = "controller error: ZeroDivisionError: float division by zero"
+    result = json.load(open(tmp_path / 'result.json'))
+    assert result['outcome'] == 'aborted' and result['reason'] == reason
+    assert node.p_left.sent[-1] == node.p_right.sent[-1] == 0.0
+    assert node.p_status.sent[-1] == "done room=-: aborted: " + reason
+    # one line for the user; the traceback goes to the node's log file only
+    assert errors == ["navigation: %s; mission aborted, wheels stopped" % reason]
+    out = capsys.readouterr()
+    assert 'Traceback' not in out.out + out.err
+    assert [r.exc_info[0] for r in caplog.records if r.name == 'apf_explorer.navigation'] \
+        == [ZeroDivisionError]
+
+
+def test_planner_user_error_aborts_and_is_raised_for_the_one_line_exit(monkeypatch, tmp_path):
+    def planner():
+        raise navnode.UserError("no tf from robot_footprint to the scan's frame hokuyo")
+    node, errors = bare_node(monkeypatch, tmp_path, planner, lambda: node._finished.wait(10.0))
+    with pytest.raises(navnode.UserError, match="no tf from"):
+        node.run()
+    result = json.load(open(tmp_path / 'result.json'))
+    assert result['outcome'] == 'aborted'
+    assert result['reason'] == "planner error: no tf from robot_footprint to the scan's frame hokuyo"
+    assert errors == []                 # run_main prints the one line

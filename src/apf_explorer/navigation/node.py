@@ -11,7 +11,8 @@ under a lock) and the controller (tracks the latest setpoints with the odometry 
 has, publishes the wheel commands). Both wait for the first odometry (and the planner
 for the first scan); the subscriber callbacks run in rospy's own threads.
 
-Topics (relative names; the launch file runs the node in the root namespace):
+Topics (relative names; the launch file runs the node in the root namespace, so
+``navigation/setpoint`` is ``/navigation/setpoint``):
 
 - subscribes ``odom`` (nav_msgs/Odometry: pose in the odometry frame, twist in the
   child frame per REP 105; the only localisation), ``scan`` (sensor_msgs/LaserScan),
@@ -19,22 +20,35 @@ Topics (relative names; the launch file runs the node in the root namespace):
   counts, not only index 0);
 - publishes ``left_wheel_velocity_controller/command`` and
   ``right_wheel_velocity_controller/command`` (std_msgs/Float64, rad/s),
-  ``mission/status`` (std_msgs/String, latched: "<state> room=<room>: <detail>"),
-  ``~setpoint`` (nav_msgs/Odometry: pose = position setpoint, twist = velocity
-  setpoint; the robot's own position and zero while turning or stopped; every
+  ``mission/status`` (std_msgs/String, latched: "<state> room=<room>: <detail>";
+  "stopped room=<room>: no /scan for 0.3 s ..." while the stale-input stop holds the
+  wheels, the mission's line again when the data returns),
+  ``mission/result`` (std_msgs/String, latched: the result record as JSON, once, at the
+  end), ``navigation/setpoint`` (nav_msgs/Odometry: pose = position setpoint, twist =
+  velocity setpoint; the robot's own position and zero while turning or stopped; every
   controller cycle, 100 Hz, so the simulator's lockstep can wait on it),
-  ``~tracking_error`` (std_msgs/Float64, the norm of eq. 46 on
-  the point B, 100 Hz), ``~markers`` (visualization_msgs/MarkerArray: goals, the total
-  APF force as an arrow, local-minimum events), ``~odom_path`` (nav_msgs/Path of the
+  ``navigation/tracking_error`` (std_msgs/Float64, the norm of eq. 46 on the point B,
+  100 Hz), ``navigation/scan_to_command_latency`` (std_msgs/Float64 [s, simulated]:
+  with every wheel command that tracks a planner step, now minus the header stamp of
+  the /scan that fed that step; none while the stale-input stop holds the wheels),
+  ``navigation/markers`` (visualization_msgs/MarkerArray: goals, the total APF force
+  as an arrow, local-minimum events), ``navigation/odom_path`` (nav_msgs/Path of the
   odometry).
+
+Safety: an input older than ``~stale_timeout`` holds the wheels at zero until it is
+fresh again (:class:`~apf_explorer.navigation.safety.InputWatch`); one older than
+``~max_stale_time`` ends the mission ``aborted`` ("no /odom for 30.0 s ..."), the robot
+stopped. An exception in the planner or controller thread zeroes the wheels and ends the
+mission ``aborted`` with the error as the reason: one line on the screen, the traceback
+in the node's log file only.
 
 At the end of the mission it stops the wheels, writes ``~result_file`` (JSON; empty =
 none) and exits: status 0 for the outcomes found and not_found, 1 for aborted; a bad
 parameter is one line on stderr and status 2 before anything moves.
 """
 import json
+import logging
 import math
-import os
 import sys
 import threading
 import time
@@ -51,17 +65,21 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params
 from apf_explorer.errors import UserError, run_main
+from apf_explorer.jsonio import write_json
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, MissionConfig,
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
+from apf_explorer.navigation.safety import InputWatch, control_cycle
 
 PROG = 'navigation'
 PROMPT = "Set the id to search among 8, 26 and 582: "
 PROFILES = ('default', 'report')
 _MISSING = object()
-
+#: traceback of a thread's error: the node's log file only (the root logger's file
+#: handler; rospy's screen handler hangs on the 'rosout' logger)
+_file_log = logging.getLogger('apf_explorer.navigation')
 
 
 def profiled(get_param, profile):
@@ -90,6 +108,11 @@ def read_params(get_param):
     p['planner_rate'] = pos(g, '~planner_rate', 100.0)
     p['controller_rate'] = pos(g, '~controller_rate', 100.0)
     p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
+    p['max_stale_time'] = pos(g, '~max_stale_time', 30.0)
+    if p['max_stale_time'] <= p['stale_timeout']:
+        raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
+                                "~stale_timeout=%r [s]" % (p['max_stale_time'],
+                                                           p['stale_timeout']))
     p['warn_period'] = pos(g, '~warn_period', 2.0)
     p['max_dt_factor'] = chk(g, '~max_dt_factor', 5.0, float, minimum=1.0)
     p['odom_frame'] = params.frame_id(g, '~odom_frame', 'odom')
@@ -166,19 +189,25 @@ def read_params(get_param):
     return p
 
 
+#: ``~marker_id`` values that mean "ask on the terminal" (roslaunch drops an empty
+#: ``marker_id:=`` from its command line, so the launch files' default would apply).
+ASK = ('', 'ask')
+
+
 def resolve_marker_id(get_param, stdin=None, stdout=None):
     """The target id: ``~marker_id`` if set (checked, one-line error otherwise); when it
-    is unset or empty and stdin is a terminal, asked as the original did, again after
-    every answer that is not an id; unset without a terminal is an error."""
+    is unset, empty or ``ask`` and stdin is a terminal, asked as the original did, again
+    after every answer that is not an id; unset without a terminal is an error."""
     stdin = stdin or sys.stdin
     stdout = stdout or sys.stdout
     value = get_param('~marker_id', '')
-    if not (isinstance(value, str) and not value.strip()):
+    if not (isinstance(value, str) and value.strip().lower() in ASK):
         return parse_marker_id(value, 'parameter ~marker_id')
     if not (hasattr(stdin, 'isatty') and stdin.isatty()):
         raise params.ParamError(
-            "parameter ~marker_id is not set and stdin is not a terminal to ask on: give "
-            "marker_id:=<id> (an integer in 0..%d, e.g. 8, 26 or 582)" % ARUCO_ORIGINAL_MAX_ID)
+            "parameter ~marker_id is %s and stdin is not a terminal to ask on: give "
+            "marker_id:=<id> (an integer in 0..%d, e.g. 8, 26 or 582)"
+            % ("not set" if not value.strip() else "%r" % value, ARUCO_ORIGINAL_MAX_ID))
     while True:
         stdout.write(PROMPT)
         stdout.flush()
@@ -220,9 +249,16 @@ class NavigationNode(object):
         self._scan = None             # Scan built by the planner thread
         self._scan_stamp = None
         self._ids = set()             # marker ids since the planner's last cycle
-        self._cmd = None              # latest mission Command
+        self._cmd = None              # (latest mission Command, header stamp of its scan)
+        self._odom_name = rospy.resolve_name('odom')
+        self._scan_name = rospy.resolve_name('scan')
+        self.watch = InputWatch(self.stale, (self._odom_name, self._scan_name),
+                                report_period=self.warn_period,
+                                give_up=cfg['max_stale_time'])
+        self._status_lock = threading.Lock()
         self._finished = threading.Event()
-        self._exit_reason = None
+        self._exit_reason = None      # a UserError of a thread, raised again by run()
+        self._failure = None          # (t, reason) of the first thread that failed
         self._laser_pose = None
         self._path = Path()
         self._path.header.frame_id = cfg['odom_frame']
@@ -237,10 +273,14 @@ class NavigationNode(object):
         self.p_right = rospy.Publisher('right_wheel_velocity_controller/command', Float64,
                                        queue_size=1)
         self.p_status = rospy.Publisher('mission/status', String, queue_size=10, latch=True)
-        self.p_setpoint = rospy.Publisher('~setpoint', Odometry, queue_size=10)
-        self.p_error = rospy.Publisher('~tracking_error', Float64, queue_size=10)
-        self.p_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2, latch=True)
-        self.p_path = rospy.Publisher('~odom_path', Path, queue_size=1, latch=True)
+        self.p_result = rospy.Publisher('mission/result', String, queue_size=1, latch=True)
+        self.p_setpoint = rospy.Publisher('navigation/setpoint', Odometry, queue_size=10)
+        self.p_error = rospy.Publisher('navigation/tracking_error', Float64, queue_size=10)
+        self.p_latency = rospy.Publisher('navigation/scan_to_command_latency', Float64,
+                                         queue_size=10)
+        self.p_markers = rospy.Publisher('navigation/markers', MarkerArray, queue_size=2,
+                                         latch=True)
+        self.p_path = rospy.Publisher('navigation/odom_path', Path, queue_size=1, latch=True)
         rospy.Subscriber('odom', Odometry, self._on_odom, queue_size=20, tcp_nodelay=True)
         rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
         rospy.Subscriber('aruco_marker_publisher/markers_list', UInt32MultiArray,
@@ -260,6 +300,7 @@ class NavigationNode(object):
         now = rospy.get_time()
         with self._lock:
             self._odom = (now, p.position.x, p.position.y, yaw, vx, vy)
+            self.watch.seen(self._odom_name, now, msg.header.stamp.to_sec())
         last = self._path_last
         if last is None or math.hypot(p.position.x - last[0],
                                       p.position.y - last[1]) >= self.cfg['path_spacing']:
@@ -276,6 +317,7 @@ class NavigationNode(object):
         with self._lock:
             odom = self._odom
             self._scan_msg = (now, msg, None if odom is None else odom[1:4])
+            self.watch.seen(self._scan_name, now, msg.header.stamp.to_sec())
 
     def _on_markers(self, msg):
         with self._lock:
@@ -283,11 +325,19 @@ class NavigationNode(object):
 
     # -- helpers ------------------------------------------------------------------------
     def _publish_status(self):
-        text = self.mission.status
-        if text != self._status_text:
-            self._status_text = text
-            self.p_status.publish(String(text))
-            rospy.loginfo("navigation: %s", text)
+        """The mission's status line, or the stale-input stop's while it holds the wheels
+        (both threads call this). The line is built under the status lock, so that a
+        thread holding an older view cannot publish it after a newer one."""
+        with self._status_lock:
+            with self._lock:
+                stopped = self.watch.status_detail()
+            text = self.mission.status
+            if stopped is not None:
+                text = "stopped room=%s: %s" % (self.mission.room or '-', stopped)
+            if text != self._status_text:
+                self._status_text = text
+                self.p_status.publish(String(text))
+                rospy.loginfo("navigation: %s", text)
 
     def _wheels(self, left, right):
         self.p_left.publish(Float64(left))
@@ -304,14 +354,41 @@ class NavigationNode(object):
         t, q = tf.transform.translation, tf.transform.rotation
         return (t.x, t.y, _yaw(q))
 
-    def _fresh(self, now, with_scan=True):
+    def _inputs(self, now):
+        """(fresh, lost): whether every input is fresh, and the reason to end the mission
+        when one has been missing longer than ~max_stale_time (else None)."""
         with self._lock:
-            odom, scan = self._odom, self._scan_msg
-        if odom is None or now - odom[0] > self.stale:
-            return False, "odometry"
-        if with_scan and (scan is None or now - scan[0] > self.stale):
-            return False, "scan"
-        return True, None
+            fresh = self.watch.stale(now) is None
+            return fresh, (None if fresh else self.watch.lost(now))
+
+    def _guarded(self, name, loop):
+        """Run a thread's loop; an exception stops the wheels and ends the mission:
+        ``aborted`` with the error as the reason, one line on the screen (a UserError is
+        raised again by :meth:`run`: one line and exit status 2)."""
+        try:
+            loop()
+        except Exception as err:      # noqa: BLE001 - any error ends the mission
+            try:
+                self._wheels(0.0, 0.0)
+            except Exception:         # noqa: BLE001 - shutting down: run() tries again
+                pass
+            try:
+                now = rospy.get_time()
+            except Exception:         # noqa: BLE001
+                now = None
+            reason = "%s error: %s" % (name, err if isinstance(err, UserError)
+                                       else "%s: %s" % (type(err).__name__, err))
+            with self._lock:
+                first = self._failure is None
+                if first:
+                    self._failure = (now, reason)
+                    if isinstance(err, UserError):
+                        self._exit_reason = err
+            if first and not isinstance(err, UserError):
+                rospy.logerr("navigation: %s; mission aborted, wheels stopped", reason)
+                if logging.getLogger().handlers:   # else Python's last resort: stderr
+                    _file_log.error("navigation: %s thread", name, exc_info=True)
+            self._finished.set()
 
     # -- planner thread ---------------------------------------------------------------
     def _wait_inputs(self, need_scan):
@@ -325,12 +402,9 @@ class NavigationNode(object):
 
     def planner_loop(self):
         try:
-            self._planner_loop()
-        except Exception as err:      # noqa: BLE001 - end the mission; run() re-raises it
-            self.mission.abort(rospy.get_time(), "planner error: %s" % (err,))
-            self._exit_reason = err
+            self._guarded('planner', self._planner_loop)
         finally:
-            self._finished.set()
+            self._finished.set()      # the planner ends when the mission does
 
     def _planner_loop(self):
         if not self._wait_inputs(need_scan=True):
@@ -348,20 +422,25 @@ class NavigationNode(object):
         viz_period = 1.0 / self.cfg['viz_rate']
         self._publish_goals()
         self._wall_start = time.monotonic()
-        while not rospy.is_shutdown():
+        while not rospy.is_shutdown() and not self._finished.is_set():
             now = rospy.get_time()
             if last_t is not None and now < last_t:
-                self.mission.abort(now, "simulated time moved backwards (%.3f -> %.3f s)"
+                # ended at the old time line's last instant (sim_time_s stays >= 0)
+                self.mission.abort(last_t, "simulated time moved backwards (%.3f -> %.3f s)"
                                    % (last_t, now))
                 break
-            ok, what = self._fresh(now)
-            if ok:
+            fresh, lost = self._inputs(now)
+            if lost is not None:
+                # the stop holds the wheels at zero already; the mission ends here
+                self.mission.abort(now, lost)
+                break
+            if fresh:
                 dt = nominal if last_t is None else min(max(now - last_t, 0.0),
                                                         self.cfg['max_dt_factor'] * nominal)
-                obs = self._observation(now, dt)
+                obs, scan_stamp = self._observation(now, dt)
                 cmd = self.mission.step(obs)
                 with self._lock:
-                    self._cmd = cmd
+                    self._cmd = (cmd, scan_stamp)
                 self._publish_status()
                 if now >= next_viz:
                     next_viz = now + viz_period
@@ -372,7 +451,8 @@ class NavigationNode(object):
             try:
                 rate.sleep()
             except rospy.ROSTimeMovedBackwardsException:
-                self.mission.abort(rospy.get_time(), "simulated time moved backwards")
+                self.mission.abort(last_t, "simulated time moved backwards (%.3f -> %.3f s)"
+                                   % (last_t, rospy.get_time()))
                 break
             except rospy.ROSInterruptException:
                 break
@@ -390,10 +470,14 @@ class NavigationNode(object):
             self._scan = Scan(msg.ranges, msg.angle_min, msg.angle_increment,
                               pose if pose is not None else (x, y, yaw), self._laser_pose,
                               msg.range_min, msg.range_max, stamp=stamp)
-        return Observation(now, (x, y, yaw), (vx, vy), self._scan, ids, dt)
+        return (Observation(now, (x, y, yaw), (vx, vy), self._scan, ids, dt),
+                msg.header.stamp.to_sec())
 
     # -- controller thread ------------------------------------------------------------
     def controller_loop(self):
+        self._guarded('controller', self._controller_loop)
+
+    def _controller_loop(self):
         if not self._wait_inputs(need_scan=False):
             return
         rate = rospy.Rate(self.cfg['controller_rate'])
@@ -403,39 +487,32 @@ class NavigationNode(object):
         sp_msg.child_frame_id = self.cfg['odom_frame']
         sp_msg.pose.pose.orientation.w = 1.0
         last_t = None
-        stopped = False
         while not rospy.is_shutdown() and not self._finished.is_set():
             now = rospy.get_time()
             dt = nominal if last_t is None else min(max(now - last_t, 0.0), 5.0 * nominal)
             last_t = now
             with self._lock:
-                cmd = self._cmd
+                command = self._cmd
                 odom = self._odom
-            ok, what = self._fresh(now, with_scan=True)
-            _, x, y, yaw, _, _ = odom
-            sp_q, sp_v = (x, y), (0.0, 0.0)    # what is asked when not tracking: stay
-            if not ok or cmd is None:
-                if not ok:
-                    rospy.logwarn_throttle(self.warn_period, "navigation: no fresh %s for "
-                                           "%.1f s (simulated): wheels stopped" % (what, self.stale))
-                    stopped = True
-                out = self.controller.stop()
-            else:
-                if stopped:
-                    rospy.loginfo("navigation: inputs fresh again: resuming")
-                    stopped = False
-                if cmd.mode == 'track':
-                    out = self.controller.track(x, y, yaw, cmd.sp_q, cmd.sp_v, dt)
-                    sp_q, sp_v = cmd.sp_q, cmd.sp_v
-                elif cmd.mode == 'rotate':
-                    out = self.controller.rotate(cmd.w, dt)
-                else:
-                    out = self.controller.stop()
+                out = control_cycle(now, dt, self.watch, self.controller, command, odom[1:4])
+                stale = self.watch.stale_input
             self._wheels(out.w_left, out.w_right)
+            if out.latency is not None:
+                self.p_latency.publish(Float64(out.latency))
+            if out.event == 'stop':
+                rospy.logwarn("navigation: no fresh %s for %.1f s (simulated): wheels stopped"
+                              % (stale, self.stale))
+            elif out.event == 'resume':
+                rospy.loginfo("navigation: inputs fresh again: resuming")
+            elif self.watch.active:
+                rospy.logwarn_throttle(self.warn_period, "navigation: still no fresh %s: "
+                                       "wheels stopped" % stale)
+            if out.event is not None or self.watch.active:
+                self._publish_status()
             # every cycle, also when stopped: the simulator's lockstep may wait on it
             sp_msg.header.stamp = rospy.Time.from_sec(now)
-            sp_msg.pose.pose.position.x, sp_msg.pose.pose.position.y = sp_q
-            sp_msg.twist.twist.linear.x, sp_msg.twist.twist.linear.y = sp_v
+            sp_msg.pose.pose.position.x, sp_msg.pose.pose.position.y = out.sp_q
+            sp_msg.twist.twist.linear.x, sp_msg.twist.twist.linear.y = out.sp_v
             self.p_setpoint.publish(sp_msg)
             self.p_error.publish(Float64(out.tracking_error))
             try:
@@ -504,11 +581,16 @@ class NavigationNode(object):
             th.start()
         while not self._finished.is_set() and not rospy.is_shutdown():
             self._finished.wait(0.1)
-        if not self.mission.done:
-            self.mission.abort(rospy.get_time(), "node shut down before the mission ended")
         self._finished.set()
         for th in threads:
             th.join(2.0)
+        with self._lock:
+            failure = self._failure
+        if failure is not None:       # the mission ends with the thread's error
+            t = failure[0] if failure[0] is not None else rospy.get_time()
+            self.mission.abort(t, failure[1])
+        if not self.mission.done:
+            self.mission.abort(rospy.get_time(), "node shut down before the mission ended")
         for _ in range(3):
             self._wheels(0.0, 0.0)
             time.sleep(0.05)
@@ -517,24 +599,13 @@ class NavigationNode(object):
         result = self.mission.result(wall)
         rospy.loginfo("navigation: %s", json.dumps(
             {k: v for k, v in result.items() if k != 'minima'}))
+        self.p_result.publish(String(json.dumps(result)))
         if self.cfg['result_file']:
-            write_result(self.cfg['result_file'], result)
+            write_json(self.cfg['result_file'], result)
         time.sleep(0.3)                # let the last zero wheel commands and status go out
         if isinstance(self._exit_reason, Exception):
             raise self._exit_reason
         return 0 if result['outcome'] in ('found', 'not_found') else 1
-
-
-def write_result(path, result):
-    """Write ``result`` as JSON to ``path`` atomically (via a temporary file)."""
-    path = os.path.expanduser(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    tmp = path + '.tmp'
-    with open(tmp, 'w') as f:
-        json.dump(result, f, indent=2)
-        f.write('\n')
-    os.replace(tmp, path)
 
 
 def _main():

@@ -8,7 +8,6 @@ From the passive runs it estimates the correction factors (Borenstein & Feng), w
 them to a calibration YAML for the odometry node, and measures passive odometry again
 with it.
 """
-import argparse
 import json
 import math
 import os
@@ -17,7 +16,7 @@ import time
 
 import yaml
 
-from apf_explorer.errors import UserError, run_main
+from apf_explorer.errors import ArgumentParser, UserError, run_main
 from apf_explorer.odometry import umbmark
 from apf_explorer.odometry.square import CCW, CW, SquarePath
 from apf_explorer.testing.rosenv import RosEnv
@@ -197,7 +196,7 @@ def benchmark(args):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="square_benchmark", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="square_benchmark", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="runs per direction (UMBmark: 5)")
     parser.add_argument("--side", type=float, default=4.0, help="side of the square [m]")
     parser.add_argument("--true-separation", type=float, default=0.42,
@@ -215,13 +214,20 @@ def main(argv=None):
     args = parser.parse_args(argv)
     args.modes = [m.strip() for m in args.modes.split(",")]
     bad = [m for m in args.modes if m not in ("imu", "passive")]
-    if bad or args.runs < 1 or args.side <= 0:
-        parser.error("expected --runs >= 1, --side > 0, --modes from imu,passive (got %s)"
-                     % ",".join(bad) if bad else "expected --runs >= 1 and --side > 0")
+    if bad:
+        parser.error("--modes=%r: expected a comma-separated list of imu, passive"
+                     % ",".join(bad))
+    if args.runs < 1:
+        parser.error("--runs=%d: expected an integer >= 1" % args.runs)
+    if not (math.isfinite(args.side) and args.side > 0):
+        parser.error("--side=%r: expected a length in metres > 0" % args.side)
     for name in ("true_separation", "true_left_radius", "true_right_radius"):
         if not 0.0 <= getattr(args, name) <= 1.0:
             parser.error("--%s: expected 0 (nominal) or a length in metres up to 1"
                          % name.replace("_", "-"))
+    if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
+        parser.error("--real-time-factor=%r: expected a number >= 0 (0 = as fast as possible)"
+                     % args.real_time_factor)
     run_main(lambda: benchmark(args), "square_benchmark")
 
 

@@ -1,0 +1,163 @@
+"""The navigation node's stale-input stop and one controller cycle, without ROS.
+
+Issue 5, "Safety": odometry or lidar data older than ``stale_timeout`` (0.3 s of
+simulated time) stops both wheels at once (the rate limiter of the controller is
+bypassed), the node says so on ``mission/status`` and resumes when fresh data returns.
+The controller tracks the setpoints of the planner's last step with the
+I/O-linearization law of :mod:`apf_explorer.navigation.controller` (eqs. 36-45);
+:func:`control_cycle` is one 100 Hz cycle of that thread: the stop decision, the
+wheel speeds, the setpoint shown on ``navigation/setpoint`` and the scan-to-command
+latency (now minus the header stamp of the scan that fed the planner step whose
+setpoint the command tracks).
+
+An input that stays away much longer than that (``give_up``, the node's
+``~max_stale_time``, e.g. 30 s) is lost for good: :meth:`InputWatch.lost` gives the
+reason the mission ends with ("no /odom for 30.0 s ..."), as the mission is not stepped
+while the wheels are held (its own time limit would never come).
+
+The age of an input is measured from the older of its receipt time and its header
+stamp, both in simulated time: a message that arrives late (a stamp far behind) is as
+stale as one that does not arrive, and a stamp in the future counts from its receipt.
+An input never received counts from the moment the watch started.
+"""
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+
+class InputWatch:
+    """Ages of the node's inputs and the stop state.
+
+    ``limit`` [s]: an input older than this stops the wheels; ``names``: the inputs,
+    in the order they are checked, with the label used in messages (e.g. '/odom');
+    ``report_period`` [s]: while stopped, :meth:`status_detail` refreshes the age it
+    shows this often (so that the latched status does not change every cycle);
+    ``give_up`` [s] (> ``limit``, or None: never): an input older than this is lost,
+    see :meth:`lost`.
+    """
+
+    def __init__(self, limit, names=('/odom', '/scan'), report_period=2.0, give_up=None):
+        self.limit = float(limit)
+        self.give_up = None if give_up is None else float(give_up)
+        if self.give_up is not None and self.give_up <= self.limit:
+            raise ValueError("give_up=%r must exceed limit=%r" % (give_up, limit))
+        self.names = tuple(names)
+        self.report_period = float(report_period)
+        self._last = {n: None for n in self.names}   # name -> time it counts from [s]
+        self.start = None
+        self.active = False          # the wheels are held at zero
+        self.stale_input = None      # name of the input that stopped them
+        self.since = None            # [s] when the stop began
+        self.stops = 0               # how many stops so far
+        self._shown = None           # (input, age) shown in the status
+
+    def seen(self, name, receipt, stamp=None):
+        """A message of input ``name`` was received at ``receipt`` [s] with header
+        stamp ``stamp`` [s] (None: no header)."""
+        t = receipt if stamp is None else min(receipt, stamp)
+        prev = self._last[name]
+        self._last[name] = t if prev is None else max(prev, t)
+
+    def age(self, name, now):
+        """Age [s] of input ``name`` at ``now``; since the start if never received."""
+        last = self._last[name]
+        if last is None:
+            return now - (self.start if self.start is not None else now)
+        return now - last
+
+    def stale(self, now):
+        """(name, age) of the first input older than the limit, or None (no side effect
+        but fixing the start time)."""
+        if self.start is None:
+            self.start = now
+        for name in self.names:
+            age = self.age(name, now)
+            if age > self.limit:
+                return name, age
+        return None
+
+    def lost(self, now):
+        """The reason to end the mission at ``now`` [s] when an input has been older than
+        ``give_up`` (e.g. 'no /odom for 30.0 s (simulated) ...'), else None (no side
+        effect but fixing the start time)."""
+        if self.give_up is None:
+            return None
+        if self.start is None:
+            self.start = now
+        for name in self.names:
+            age = self.age(name, now)
+            if age > self.give_up:
+                what = "yet" if self._last[name] is None else "for %.1f s" % age
+                return ("no %s %s (simulated; limit %.1f s): input lost, robot stopped"
+                        % (name, what, self.give_up))
+        return None
+
+    def check(self, now):
+        """Update the stop state at ``now``; returns 'stop', 'resume' or None."""
+        found = self.stale(now)
+        if found is not None and not self.active:
+            self.active, self.since = True, now
+            self.stale_input = found[0]
+            self.stops += 1
+            self._shown = (found[0], found[1], now)
+            return 'stop'
+        if found is None and self.active:
+            self.active, self.stale_input, self._shown = False, None, None
+            return 'resume'
+        if found is not None and (found[0] != self.stale_input
+                                  or now - self._shown[2] >= self.report_period):
+            self.stale_input = found[0]
+            self._shown = (found[0], found[1], now)
+        return None
+
+    def status_detail(self):
+        """What the status line says while stopped, e.g. 'no /scan for 0.3 s ...'."""
+        if not self.active:
+            return None
+        name, age, _ = self._shown
+        if self._last[name] is None:
+            return "no %s yet (%.1f s, simulated): wheels stopped until it comes" % (name, age)
+        return ("no %s for %.1f s (simulated; limit %.1f s): wheels stopped until it returns"
+                % (name, age, self.limit))
+
+
+@dataclass
+class CycleOutput:
+    """What one controller cycle publishes."""
+    w_left: float                     # [rad/s] wheel commands
+    w_right: float
+    sp_q: Tuple[float, float]         # setpoint shown (the robot itself when not tracking)
+    sp_v: Tuple[float, float]
+    tracking_error: float             # [m] norm of eq. 46 on B (0 when not tracking)
+    latency: Optional[float]          # [s] now - stamp of the scan behind the command
+                                      # (None: the command comes from no scan)
+    event: Optional[str]              # 'stop' / 'resume' from the watch, or None
+
+
+def control_cycle(now, dt, watch, controller, command, pose):
+    """One controller cycle at ``now`` [s].
+
+    ``command``: None (no planner step yet) or (mission Command, scan stamp [s] of the
+    planner step that made it, or None); ``pose``: (x, y, yaw) from the odometry;
+    ``controller``: an :class:`~apf_explorer.navigation.controller.IoLinController`.
+    While an input is stale the wheels are zero at once (``controller.stop()``) and no
+    latency is given: that command comes from no scan.
+    """
+    event = watch.check(now)
+    x, y, yaw = pose
+    sp_q, sp_v = (x, y), (0.0, 0.0)
+    latency = None
+    if watch.active or command is None:
+        out = controller.stop()
+    else:
+        cmd, scan_stamp = command
+        if cmd.mode == 'track':
+            out = controller.track(x, y, yaw, cmd.sp_q, cmd.sp_v, dt)
+            sp_q, sp_v = tuple(cmd.sp_q), tuple(cmd.sp_v)
+        elif cmd.mode == 'rotate':
+            out = controller.rotate(cmd.w, dt)
+        else:
+            out = controller.stop()
+        if scan_stamp is not None:
+            latency = now - scan_stamp
+    return CycleOutput(out.w_left, out.w_right, sp_q, sp_v, out.tracking_error, latency,
+                       event)

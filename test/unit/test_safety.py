@@ -1,0 +1,162 @@
+"""The navigation node's stale-input stop and controller cycle
+(apf_explorer.navigation.safety), without ROS: a 100 Hz controller loop in simulated
+time fed with 200 Hz odometry and 40 Hz scans (the simulator's rates, config/sim.yaml).
+
+Bound (issue 5 and the navigation brief): inputs older than stale_timeout = 0.3 s stop
+both wheels; the zero command must come within 0.1 s of simulated time after the limit.
+An input missing for max_stale_time = 30 s is lost for good: the mission ends with a
+reason naming it (review of issues 5/9: it never ended before).
+"""
+import pytest
+
+from apf_explorer.navigation.controller import IoLinController
+from apf_explorer.navigation.mission import Command
+from apf_explorer.navigation.safety import InputWatch, control_cycle
+
+LIMIT = 0.3          # [s] config/navigation.yaml stale_timeout
+GIVE_UP = 30.0       # [s] config/navigation.yaml max_stale_time
+REACTION = 0.1       # [s] the stop must follow the limit within this
+ODOM_DT, SCAN_DT, CTRL_DT = 1 / 200.0, 1 / 40.0, 1 / 100.0
+
+
+def run(t_end, scan_ok=lambda t: True, odom_ok=lambda t: True, scan_delay=lambda t: 0.0,
+        command=None, on_cycle=None):
+    """Step the loop from 0 to ``t_end``; returns [(t, CycleOutput, detail)] and the last
+    receipt time of each input. ``on_cycle(now, watch)`` is called after every cycle."""
+    watch = InputWatch(LIMIT, ('/odom', '/scan'), report_period=2.0, give_up=GIVE_UP)
+    ctrl = IoLinController(max_wheel_speed=9.0, max_wheel_accel=30.0)
+    # setpoint far ahead: the wheels run near their limit until the stop
+    cmd = command or Command('track', (5.0, 0.0), (1.0, 0.0))
+    out, last = [], {'/odom': None, '/scan': None}
+    n_odom = n_scan = 0
+    k = 0
+    while k * CTRL_DT <= t_end + 1e-9:
+        now = k * CTRL_DT
+        while n_odom * ODOM_DT <= now + 1e-9:
+            t = n_odom * ODOM_DT
+            if odom_ok(t):
+                watch.seen('/odom', t, t)
+                last['/odom'] = t
+            n_odom += 1
+        while n_scan * SCAN_DT <= now + 1e-9:
+            t = n_scan * SCAN_DT
+            if scan_ok(t):
+                watch.seen('/scan', t, t - scan_delay(t))
+                last['/scan'] = t
+            n_scan += 1
+        res = control_cycle(now, CTRL_DT, watch, ctrl, (cmd, last['/scan']), (0.0, 0.0, 0.0))
+        out.append((now, res, watch.status_detail()))
+        if on_cycle is not None:
+            on_cycle(now, watch)
+        k += 1
+    return out, last
+
+
+def first(out, pred, after=0.0):
+    return next(((t, r, d) for t, r, d in out if t >= after and pred(r, d)), None)
+
+
+@pytest.mark.parametrize("which", ['/scan', '/odom'])
+def test_stale_input_stops_both_wheels_within_0p1_s_of_the_limit_then_resumes(which):
+    gap = (3.0, 5.0)
+    missing = lambda t: not gap[0] < t < gap[1]          # noqa: E731
+    kw = {'scan_ok': missing} if which == '/scan' else {'odom_ok': missing}
+    out, _ = run(6.0, **kw)
+    # running before the gap, near the wheel-speed limit
+    before = [r for t, r, _ in out if 1.0 < t < gap[0]]
+    assert all(r.event is None and abs(r.w_left) > 5.0 for r in before)
+    # the last message before the gap
+    dt_in = SCAN_DT if which == '/scan' else ODOM_DT
+    last = max(k * dt_in for k in range(int(gap[0] / dt_in) + 2) if k * dt_in <= gap[0])
+    t_stop, r, detail = first(out, lambda r, d: r.event == 'stop')
+    assert last + LIMIT - 1e-9 < t_stop <= last + LIMIT + REACTION
+    # both wheels at zero at once (the rate limiter is bypassed), and they stay there
+    assert r.w_left == 0.0 and r.w_right == 0.0 and r.latency is None
+    held = [r for t, r, _ in out if t_stop <= t < gap[1]]
+    assert all(r.w_left == 0.0 and r.w_right == 0.0 for r in held)
+    assert detail.startswith("no %s for 0.3 s" % which), detail
+    # the cycle before the stop still drove
+    prev = [r for t, r, _ in out if t < t_stop][-1]
+    assert prev.w_left != 0.0
+    # fresh data again: resumes at the next cycle, the status goes back (detail None)
+    t_res, r, detail = first(out, lambda r, d: r.event == 'resume')
+    assert gap[1] <= t_res <= gap[1] + REACTION and detail is None
+    after = [r for t, r, _ in out if t > t_res + 0.5]
+    assert after and all(abs(r.w_left) > 5.0 for r in after)
+
+
+def test_late_stamps_count_as_stale_and_never_received_input_after_the_limit():
+    # scans arriving on time but stamped 0.5 s late from t = 1 s on are as stale as
+    # missing ones: the newest data is then the scan of t = 1 s, for good
+    out, _ = run(2.0, scan_delay=lambda t: 0.5 if t > 1.0 else 0.0)
+    t_stop, r, _ = first(out, lambda r, d: r.event == 'stop')
+    assert 1.0 + LIMIT - 1e-9 < t_stop <= 1.0 + LIMIT + REACTION and r.w_left == 0.0
+    assert first(out, lambda r, d: r.event == 'resume') is None
+    # a stamp in the future counts from its receipt: never stale while it arrives
+    out, _ = run(2.0, scan_delay=lambda t: -5.0)
+    assert first(out, lambda r, d: r.event == 'stop') is None
+    # no scan ever: stopped once the limit has passed since the start
+    out, _ = run(1.0, scan_ok=lambda t: False)
+    t_stop, r, detail = first(out, lambda r, d: r.event == 'stop')
+    assert LIMIT < t_stop <= LIMIT + REACTION and detail.startswith("no /scan yet")
+    assert all(r.w_left == 0.0 and r.latency is None for t, r, _ in out if t >= t_stop)
+
+
+def test_status_detail_refreshes_its_age_every_report_period():
+    out, _ = run(7.0, scan_ok=lambda t: t < 1.0)
+    details = [d for t, r, d in out if d is not None]
+    shown = sorted(set(details), key=details.index)
+    # the first one at the limit, then about every 2 s (report_period)
+    assert [s.split(' for ')[1].split(' s')[0] for s in shown] == ['0.3', '2.3', '4.3']
+
+
+def test_latency_is_now_minus_the_stamp_of_the_scan_behind_the_command():
+    out, last = run(1.0)
+    lat = [(t, r.latency) for t, r, _ in out if r.latency is not None]
+    assert len(lat) == len(out)
+    # the newest scan is at most one scan period old at a 100 Hz cycle
+    assert all(-1e-9 <= v < SCAN_DT + 1e-9 for _, v in lat)
+    # rotation and stop commands from a planner step carry it too; no command: none
+    watch = InputWatch(LIMIT)
+    watch.seen('/odom', 0.0, 0.0)
+    watch.seen('/scan', 0.0, 0.0)
+    ctrl = IoLinController()
+    r = control_cycle(0.05, CTRL_DT, watch, ctrl, (Command('rotate', w=0.5), 0.02),
+                      (0.0, 0.0, 0.0))
+    assert r.latency == pytest.approx(0.03) and r.w_right > 0.0 > r.w_left
+    r = control_cycle(0.06, CTRL_DT, watch, ctrl, None, (1.0, 2.0, 0.0))
+    assert r.latency is None and (r.w_left, r.w_right) == (0.0, 0.0) and r.sp_q == (1.0, 2.0)
+
+
+def lost_times(**kw):
+    """Run the loop; returns (out, [(t, reason)] of the cycles where the watch says lost)."""
+    lost = []
+    out, _ = run(on_cycle=lambda now, w: lost.append((now, w.lost(now))) if w.lost(now) else None,
+                 **kw)
+    return out, lost
+
+
+def test_input_lost_for_good_gives_the_reason_after_max_stale_time():
+    # /odom stops at 2 s for good: the wheels stop at once (0.3 s) and stay stopped; the
+    # mission is to end (the planner aborts it with this reason) 30 s after its last message
+    out, lost = lost_times(t_end=2.0 + GIVE_UP + 0.5, odom_ok=lambda t: t <= 2.0)
+    t_lost, reason = lost[0]
+    assert 2.0 + GIVE_UP < t_lost <= 2.0 + GIVE_UP + 0.011, t_lost   # the next 100 Hz cycle
+    assert reason.startswith("no /odom for 30.0 s (simulated"), reason
+    assert all(t >= t_lost for t, _ in lost)                     # not before, then on
+    assert all(r.w_left == 0.0 == r.w_right for t, r, _ in out if t >= 2.0 + LIMIT + REACTION)
+    # never received: counted from the start
+    _, lost = lost_times(t_end=GIVE_UP + 0.5, scan_ok=lambda t: False)
+    assert GIVE_UP < lost[0][0] <= GIVE_UP + 0.011 and lost[0][1].startswith("no /scan yet")
+
+
+def test_gaps_shorter_than_max_stale_time_only_stop_the_wheels():
+    # the scan comes back for 1 s every 20 s: stopped again and again, never lost
+    out, lost = lost_times(t_end=70.0, scan_ok=lambda t: t % 20.0 < 1.0)
+    assert not lost
+    assert sum(1 for _, r, _ in out if r.event == 'stop') == 4
+    # no give_up: never lost; a give_up not above the limit is refused
+    watch = InputWatch(LIMIT)
+    assert watch.lost(1000.0) is None
+    with pytest.raises(ValueError):
+        InputWatch(LIMIT, give_up=LIMIT)
