@@ -1,7 +1,7 @@
 # apf_explorer: every target does its own set-up, idempotently.
 #   make demo   set up, then run the demo (headless)
 #   make test   set up, then run every test (pytest on cores, integration on the sim)
-#   make bench  set up, then run the benchmarks
+#   make bench  set up, then run the benchmarks (make montecarlo: the 20-world run)
 #   make setup  only the set-up: apt packages, .venv, catkin workspace
 # Manual use afterwards:  source env.sh  (then roslaunch apf_explorer ...)
 
@@ -22,7 +22,7 @@ APT_PACKAGES := ros-core python3-rospy python3-tf2-ros python3-sensor-msgs pytho
 
 PKG_SOURCES := CMakeLists.txt package.xml setup.py $(wildcard nodes/*)
 
-.PHONY: all setup demo test test-unit test-integration bench clean
+.PHONY: all setup demo test test-unit test-integration bench montecarlo clean
 
 all: setup
 
@@ -62,8 +62,18 @@ test-unit: setup
 test-integration: setup
 	@source $(ROOT)/env.sh && python3 -m pytest -q test/integration
 
+# Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
+# goal does not stop the others, the target fails at the end. The Monte-Carlo run here is
+# short (3 worlds + 1 trap); `make montecarlo` runs the README's 20 worlds + 2 traps.
+BENCHES := mission rtf rates aruco_range map_accuracy "montecarlo 3 --trap 1"
+
 bench: setup
-	@source $(ROOT)/env.sh && for b in bench/*; do [ -x "$$b" ] && { echo "== $$b"; "$$b" || exit 1; }; done; true
+	@source $(ROOT)/env.sh && failed=""; \
+	for b in $(BENCHES); do echo "== bench/$$b"; bench/$$b || failed="$$failed $$b"; done; \
+	if [ -n "$$failed" ]; then echo "bench: goals missed or errors in:$$failed"; exit 1; fi
+
+montecarlo: setup
+	@source $(ROOT)/env.sh && bench/montecarlo 20 --trap 2
 
 clean:
 	rm -rf $(WS) $(STAMPS)

@@ -1,0 +1,342 @@
+"""The world generator (apf_explorer.worlds.generator): generated worlds load with the
+simulator's SDF loader, markers sit on inner wall faces of their own rooms facing into
+them at 0.1..0.5 m, cylinders move <= 0.5 m and stay passable, same seed same world,
+and trap worlds hold a U of three boxes across the leg, open toward the robot.
+
+Bounds from issue 9 (marker heights, cylinder shift) and config/montecarlo.yaml (the
+passable gap 2 x 0.31 + 0.2 m, the 0.81 m clearance of the spawn and arrival points).
+The geometric checks here use the walls' outlines from sdf.footprints_2d, not the
+generator's own face bookkeeping."""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from apf_explorer.sim import sdf
+from apf_explorer.worlds import generator as g
+
+SEEDS = range(12)
+ROOMS_WORLD = os.path.join(os.path.dirname(__file__), "..", "..", "worlds", "rooms.world")
+TRAP_WORLD = os.path.join(os.path.dirname(ROOMS_WORLD), "trap.world")
+ORIGINAL_ROOMS = {582: "room1", 26: "room2", 8: "room3"}
+MARKER_Z = (0.1, 0.5)        # issue 9
+MAX_SHIFT = 0.5              # issue 9
+EPS = 1e-6
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return g.load_config()
+
+
+@pytest.fixture(scope="module")
+def base():
+    return sdf.load_world(g.load_config().path("worlds/rooms.world"))
+
+
+@pytest.fixture(scope="module")
+def worlds(cfg, tmp_path_factory):
+    """(loaded world, metadata) for each seed, through the written file."""
+    out = tmp_path_factory.mktemp("worlds")
+    made = []
+    for seed in SEEDS:
+        path = str(out / ("w%d.world" % seed))
+        gen = g.generate_world(seed, cfg)
+        g.save(gen, path)
+        made.append((sdf.load_world(path), g.load_metadata(path)))
+    return made
+
+
+@pytest.fixture(scope="module")
+def traps(cfg, tmp_path_factory):
+    out = tmp_path_factory.mktemp("traps")
+    made = []
+    for seed in range(6):
+        path = str(out / ("t%d.world" % seed))
+        g.save(g.trap_world(seed, cfg), path)
+        made.append((sdf.load_world(path), g.load_metadata(path)))
+    return made
+
+
+def walls_of(world):
+    return [(fp.model, g.ccw(np.array(fp.points))) for fp in sdf.footprints_2d(world)
+            if fp.kind == "polygon"]
+
+
+def circles_of(world):
+    return {fp.model: fp for fp in sdf.footprints_2d(world) if fp.kind == "circle"}
+
+
+def in_any(walls, p):
+    return [m for m, poly in walls if g.inside(poly, p, eps=-1e-9)]
+
+
+def boundary_dist(poly, p):
+    n = len(poly)
+    return min(g.segment_distance(poly[i], poly[(i + 1) % n], p) for i in range(n))
+
+
+def interior(meta, room):
+    return meta["rooms"][room]["interior"]
+
+
+def contains(box, p, tol=0.0):
+    x0, x1, y0, y1 = box
+    return x0 - tol <= p[0] <= x1 + tol and y0 - tol <= p[1] <= y1 + tol
+
+
+# ---------------------------------------------------------------------------- loading
+
+
+def test_generated_worlds_load_and_keep_every_model(worlds, base):
+    names = [m.name for m in base.models]
+    for world, meta in worlds:
+        assert [m.name for m in world.models] == names
+        assert sorted(m.id for m in sdf.aruco_markers(world)) == sorted(ORIGINAL_ROOMS)
+        assert {m["id"]: m["room"] for m in meta["markers"]} == ORIGINAL_ROOMS
+        assert meta["kind"] == "random" and meta["trap"] is None
+        # walls and the ground are untouched
+        for model in world.models:
+            if model.name.startswith("wall") or model.name == "ground_plane":
+                assert model.pose == base.model(model.name).pose
+
+
+def test_writer_round_trip_of_the_original(base, tmp_path):
+    path = tmp_path / "rooms_copy.world"
+    path.write_text(g.world_to_sdf(base, "copy"))
+    copy = sdf.load_world(str(path))
+    a, b = list(base.placed_shapes()), list(copy.placed_shapes())
+    assert len(a) == len(b)
+    for pa, pb in zip(a, b):
+        assert (pa.model.name, pa.shape.name, pa.shape.kind) == \
+            (pb.model.name, pb.shape.name, pb.shape.kind)
+        assert np.allclose(pa.matrix, pb.matrix, atol=1e-9)
+        assert pa.shape.size == pb.shape.size and pa.shape.radius == pb.shape.radius
+        assert pa.shape.rgba == pb.shape.rgba
+        assert (pa.shape.texture is None) == (pb.shape.texture is None)
+        if pa.shape.texture is not None:
+            assert pa.shape.texture.kind == pb.shape.texture.kind
+    assert sdf.aruco_markers(base) == sdf.aruco_markers(copy)
+
+
+# ---------------------------------------------------------------------------- markers
+
+
+def test_markers_on_inner_wall_faces_of_their_rooms(worlds):
+    for world, meta in worlds:
+        walls = walls_of(world)
+        circles = circles_of(world)
+        rooms = {m["id"]: m["room"] for m in meta["markers"]}
+        for marker in sdf.aruco_markers(world):
+            room = interior(meta, rooms[marker.id])
+            pos, n = np.array(marker.position), np.array(marker.normal)
+            up = np.array(marker.up)
+            assert abs(n[2]) < EPS and np.allclose(up, (0, 0, 1), atol=EPS)
+            assert MARKER_Z[0] - EPS <= pos[2] <= MARKER_Z[1] + EPS
+            plate = world.model(marker.model).links[0].shapes[0]
+            depth, width, height = plate.size
+            back = pos[:2] - n[:2] * depth             # where the plate touches the wall
+            side = np.array([-n[1], n[0]])
+            owners = None
+            for u in (-width / 2, 0.0, width / 2):     # the whole plate is on one wall face
+                p = back + u * side
+                assert in_any(walls, p - n[:2] * 0.01), (marker.id, meta["seed"], "no wall")
+                # collinear walls overlap by tens of micrometres (yaw 1.5708 is not pi/2):
+                # the plate's back is on the outline of at least one of them
+                on = {m for m, poly in walls if boundary_dist(poly, p) < EPS}
+                owners = on if owners is None else owners & on
+                assert owners, (marker.id, meta["seed"], "plate not on one wall face")
+                assert not in_any(walls, p + n[:2] * 0.01), (marker.id, meta["seed"])
+            # the plate is inside its own room and faces into it
+            assert contains(room, pos, tol=0.05), (marker.id, meta["seed"])
+            assert contains(room, pos[:2] + n[:2] * 0.5), (marker.id, meta["seed"])
+            # nothing stands right in front of it: no wall, no cylinder within 0.3 m
+            for u in np.linspace(-width / 2, width / 2, 5):
+                for d in (0.05, 0.15, 0.3):
+                    q = back + u * side + n[:2] * d
+                    assert not in_any(walls, q), (marker.id, meta["seed"])
+                    for c in circles.values():
+                        assert math.dist(q, c.centre) > c.radius
+        # the markers do not overlap one another
+        ms = sdf.aruco_markers(world)
+        for i, a in enumerate(ms):
+            for b in ms[i + 1:]:
+                assert math.dist(a.position, b.position) > 0.3
+
+
+def test_markers_spread_over_the_walls_of_each_room(worlds):
+    walls_used = {}
+    for _, meta in worlds:
+        for m in meta["markers"]:
+            walls_used.setdefault(m["id"], set()).add(m["wall"])
+            assert m["position"] != m["original"]
+    for marker_id, used in walls_used.items():
+        assert len(used) >= 3, (marker_id, used)     # not always the same wall
+
+
+# -------------------------------------------------------------------------- cylinders
+
+
+def test_cylinders_moved_at_most_half_a_metre_and_passable(worlds, base, cfg):
+    before = circles_of(base)
+    points = [cfg.spawn] + list(cfg.arrivals.values())
+    moved = 0
+    for world, meta in worlds:
+        after = circles_of(world)
+        walls = walls_of(world)
+        assert set(after) == set(before)
+        for name, c in after.items():
+            shift = math.dist(c.centre, before[name].centre)
+            assert shift <= MAX_SHIFT + EPS
+            moved += shift > 0.01
+            for _, poly in walls:
+                assert g.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
+            for other, o in after.items():
+                if other != name:
+                    assert math.dist(c.centre, o.centre) - c.radius - o.radius >= 0.82 - EPS
+            for p in points:
+                assert math.dist(c.centre, p) - c.radius >= 0.81 - EPS
+    assert moved >= len(before) * len(worlds) * 0.8     # they do move
+
+
+# ---------------------------------------------------------------------- determinism
+
+
+def test_same_seed_same_world_other_seed_other_world(cfg):
+    a = g.world_to_sdf(g.generate_world(7, cfg).world)
+    b = g.world_to_sdf(g.generate_world(7, cfg).world)
+    c = g.world_to_sdf(g.generate_world(8, cfg).world)
+    assert a == b and a != c
+    ta = g.world_to_sdf(g.trap_world(3, cfg).world)
+    assert ta == g.world_to_sdf(g.trap_world(3, cfg).world)
+    assert ta != g.world_to_sdf(g.trap_world(4, cfg).world)
+
+
+# ------------------------------------------------------------------------------ traps
+
+
+def test_trap_world_geometry(traps, base, cfg):
+    for world, meta in traps:
+        trap = meta["trap"]
+        boxes = {m.name: m for m in world.models if m.name.startswith("trap_")}
+        assert sorted(boxes) == ["trap_back", "trap_left", "trap_right"]
+        # everything else is the original world
+        assert [m.name for m in world.models][:len(base.models)] == [m.name for m in base.models]
+        assert all(world.model(m.name).pose == m.pose for m in base.models)
+        assert trap["marker_id"] == 26 and trap["marker_room"] == "room2"
+        fps = {fp.model: g.ccw(np.array(fp.points)) for fp in sdf.footprints_2d(world)
+               if fp.model in boxes}
+        others = [(m, p) for m, p in walls_of(world) if m not in boxes]
+        start, end = np.array(trap["leg_start"]), np.array(trap["leg_end"])
+        back, d = np.array(trap["back"]), np.array(trap["direction"])
+        leg = (end - start) / np.linalg.norm(end - start)
+        assert float(d @ leg) > math.cos(math.radians(5.0)) - EPS
+        pocket = back - d * trap["depth"] / 2.0
+
+        def first_hit(direction, limit=5.0):
+            for s in np.arange(0.02, limit, 0.02):
+                q = pocket + s * np.asarray(direction)
+                for name, poly in fps.items():
+                    if g.inside(poly, q):
+                        return name, s
+            return None, None
+
+        l = np.array([-d[1], d[0]])
+        assert first_hit(d)[0] == "trap_back"
+        assert first_hit(l)[0] == "trap_left"
+        assert first_hit(-l)[0] == "trap_right"
+        assert first_hit(-d)[0] is None                # open toward the leg start
+        assert first_hit(l)[1] + first_hit(-l)[1] == pytest.approx(trap["inner_width"], abs=0.05)
+        assert first_hit(d)[1] == pytest.approx(trap["depth"] / 2.0, abs=0.05)
+        # across the leg: the leg's line passes through the back box
+        s = np.linspace(0.0, 1.0, 2000)[:, None]
+        line = start + s * (end - start)
+        assert any(g.inside(fps["trap_back"], q) for q in line)
+        # clear of walls, cylinders, spawn and arrival points, and of the robot's start
+        for name, poly in fps.items():
+            for _, wall in others:
+                assert g.polygon_distance(poly, wall) >= 0.82 - EPS
+            for c in circles_of(world).values():
+                assert g.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
+            for p in [cfg.spawn, trap["leg_start"]] + list(cfg.arrivals.values()):
+                assert g.point_polygon_distance(poly, p) >= 0.81 - EPS
+            fp = [f for f in sdf.footprints_2d(world) if f.model == name][0]
+            assert fp.zmin == pytest.approx(0.0) and fp.zmax == pytest.approx(1.0)
+
+
+# ------------------------------------------------------------------------- bad input
+
+
+def test_bad_configuration_is_one_line_naming_the_parameter():
+    goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
+    with pytest.raises(g.ParamError, match=r"generator\.cylinder_shift=-1.*>= 0"):
+        g.config_from_dict({"cylinder_shift": -1}, goals=goals)
+    with pytest.raises(g.ParamError, match=r"generator\.marker_z.*low <= high"):
+        g.config_from_dict({"marker_z": [0.5, 0.1]}, goals=goals)
+    with pytest.raises(g.ParamError, match=r"generator\.trap\.leg_end='room9'"):
+        g.config_from_dict({"trap": {"leg_end": "room9"}}, goals=goals)
+    with pytest.raises(g.ParamError, match=r"generator\.rooms\.room1"):
+        g.config_from_dict({"rooms": {"room1": [1, 0, 0, 1]}}, goals=goals)
+    with pytest.raises(g.GeneratorError, match="room4 .*no arrival point"):
+        g.config_from_dict({"rooms": {"room4": [0, 1, 0, 1]},
+                            "trap": {"leg_end": "room4", "marker_room": "room4"}}, goals=goals)
+
+
+def test_impossible_requests_are_one_line_errors(cfg):
+    from dataclasses import replace
+    tight = replace(cfg, passage_margin=5.0)      # no cylinder can keep 5.6 m from walls
+    with pytest.raises(g.GeneratorError, match="cylinder_1: no place within"):
+        g.generate_world(0, replace(tight, max_tries=50))
+    far = replace(cfg, face_snap=0.01, rooms=dict(cfg.rooms, room1=(5.5, 10.0, -10.0, 0.0)))
+    with pytest.raises(g.GeneratorError, match="room room1: no wall face .* west side"):
+        g.generate_world(0, far)
+    with pytest.raises(sdf.WorldError, match="no such world file"):
+        g.generate_world(0, cfg, base="/nonexistent.world")
+
+
+def test_command_line(tmp_path, capsys):
+    out = tmp_path / "t.world"
+    assert g.main([str(out), "--seed", "2", "--trap"]) == 0
+    text = capsys.readouterr().out
+    assert "markers 582, 26, 8" in text and "trap: U" in text
+    assert g.load_metadata(str(out))["kind"] == "trap"
+
+
+def test_example_trap_world_is_up_to_date(cfg, tmp_path):
+    """worlds/trap.world (+ trap.json) is trap_world(0) as the generator writes it today."""
+    example = cfg.path("worlds/trap.world")
+    fresh = tmp_path / "trap.world"
+    g.save(g.trap_world(0, cfg), str(fresh))
+    assert open(example).read() == fresh.read_text()
+    assert json_load(g.metadata_path(example)) == json_load(str(tmp_path / "trap.json"))
+
+
+def json_load(path):
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def test_marker_rooms_of_a_world(tmp_path):
+    # the original: found by the rooms of config/montecarlo.yaml; the trap world: its
+    # metadata next to it; a generated world: its metadata, with the markers moved
+    assert g.marker_rooms(ROOMS_WORLD) == ORIGINAL_ROOMS
+    assert g.marker_rooms(TRAP_WORLD) == ORIGINAL_ROOMS
+    path = str(tmp_path / "g.world")
+    gen = g.generate_world(3)
+    g.save(gen, path)
+    assert g.marker_rooms(path) == {m["id"]: m["room"] for m in gen.metadata["markers"]}
+    # the metadata wins over the analysis
+    copy = tmp_path / "copy.world"
+    copy.write_text(open(ROOMS_WORLD).read())
+    (tmp_path / "copy.json").write_text(json.dumps({"markers": [{"id": 582, "room": "roomX"}]}))
+    assert g.marker_rooms(str(copy)) == {582: "roomX"}
+    (tmp_path / "copy.json").write_text("{not json")
+    assert g.marker_rooms(str(copy)) == ORIGINAL_ROOMS
+    # a world without those rooms and without metadata: unknown
+    (tmp_path / "bare.world").write_text("""<?xml version="1.0"?>
+<sdf version="1.6"><world name="w"><model name="b"><static>true</static><link name="l">
+<collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision>
+</link></model></world></sdf>""")
+    assert g.marker_rooms(str(tmp_path / "bare.world")) is None
