@@ -107,7 +107,14 @@ def test_map_to_odom_tf_exists(mapping):
         assert abs(tf.header.stamp.to_sec() - rospy.get_time()) < 1.0
         t = tf.transform.translation
         assert math.hypot(t.x, t.y) < 0.3                     # imu odometry: a small correction
-        buf.lookup_transform("map", "hokuyo", rospy.Time(0), rospy.Duration(5.0))
+        if not buf.can_transform("map", "hokuyo", rospy.Time(0), rospy.Duration(5.0)):
+            # rospy does not retry a subscriber connection whose TCPROS handshake failed
+            # (seen once on a loaded machine: this listener never heard the odometry's
+            # /tf); a second listener is a new subscription to every /tf publisher
+            listener.unregister()
+            buf = tf2_ros.Buffer()
+            listener = tf2_ros.TransformListener(buf)
+        buf.lookup_transform("map", "hokuyo", rospy.Time(0), rospy.Duration(10.0))
     finally:
         listener.unregister()
 
