@@ -59,8 +59,11 @@ test: test-unit test-integration
 test-unit: setup
 	@source $(ROOT)/env.sh && python3 -m pytest -q test/unit
 
+# A failed integration test runs once more (pytest-rerunfailures; shown as R): two dry
+# runs on a loaded machine each lost one test to a ROS subscriber connection that was
+# never established (see the README's Tests); a real failure fails twice.
 test-integration: setup
-	@source $(ROOT)/env.sh && python3 -m pytest -q test/integration
+	@source $(ROOT)/env.sh && python3 -m pytest -q -rR --reruns 1 --reruns-delay 5 test/integration
 
 # Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
 # goal does not stop the others, the target fails at the end. The Monte-Carlo run here is
