@@ -3,11 +3,10 @@ physics_dt: 0.001          # [s] physics step (Gazebo's 1 ms)
 clock_rate: 200.0          # [Hz sim] /clock publication: the rate of the fastest loop that
                            # wakes on it (odometry 200 Hz; planner and controller 100 Hz on
                            # every 2nd tick). Every rospy node deserialises every tick, so
-                           # faster costs CPU in all of them (400 Hz: ~0.05 CPU s per sim s
-                           # more, bench/rtf) and buys nothing
+                           # faster costs CPU in all of them and buys nothing
 synchronous_publishing: true  # send clock, sensors and ground truth from the simulator's loop
                            # (rospy queue_size None) instead of one hand-over thread per
-                           # subscriber (about half the simulator's CPU, bench/rtf); false:
+                           # subscriber (not measured on its own: see bench/rtf); false:
                            # rospy's queued publishers (a stalled subscriber never blocks)
 real_time_factor: 1.0      # pacing: 1 real time, 0 as fast as possible, 2 twice as fast
 gui: false                 # PyBullet window (needs a display)
@@ -60,9 +59,9 @@ camera_hfov: 1.047         # [rad]
 camera_near: 0.1           # [m]
 camera_far: 20.0           # [m]
 camera_renderer: raycast   # raycast: numpy, one planar ray per image column (sim/raycam.py,
-                           # ~5 ms a frame, the same image as PyBullet's but for cylinders;
+                           # 6-7.5 ms CPU a frame here, the same image as PyBullet's but for cylinders;
                            # the sim falls back to pybullet, with a log line, for a world
-                           # of other shapes) | pybullet: TinyRenderer (~55 ms a frame)
+                           # of other shapes) | pybullet: TinyRenderer (124-133 ms CPU a frame, loaded)
 camera_process: false      # true: render in a second process (the other core) while the
                            # simulation runs on; false: in the simulator's loop at the tick
 camera_latency: 0.005      # [s sim] with camera_process: the simulation runs on at most this
