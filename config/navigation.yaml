@@ -104,6 +104,27 @@ stall_time: 12.0         # [s] no progress toward the goal for this long = trapp
 stall_progress: 0.3      # [m] the progress that counts
 max_time: 900.0          # [s] simulated; the mission aborts beyond it
 
+# -- global fallback on the map (issue 14; apf_explorer.navigation.global_planner) --------
+# On a local minimum: A* to the goal on the latest /map, its points fed to the APF as
+# intermediate attractive goals; off in profile:=report (the report's escapes only).
+global_fallback: true    # false = the report's escapes only
+oscillation_window: 6.0  # [s] simulated: moved less than oscillation_distance over this
+oscillation_distance: 0.3  # [m]   window (goal farther than switch_radius) = a minimum; 0 = off
+lookahead: 1.0           # [m] of path ahead of the robot's nearest path point: the APF's goal
+release_distance: 1.0    # [m] the plain APF again once this far from the minimum (and this
+                         #     far along the path) with a straight line to the goal free
+path_deviation: 1.0      # [m] the robot this far from the path: replan
+max_replans: 3           # detours on one leg that did not get past, before the escapes
+robot_radius: 0.30       # [m] cells nearer than this to an obstacle are not enterable
+                         #     (the robot's half width is 0.225 m, its bounding circle 0.31 m)
+inflation_margin: 0.30   # [m] beyond robot_radius, a band of cost rising toward obstacles
+margin_cost: 8.0         # [-] extra cost per metre at the band's inner edge (0 at its outer)
+unknown_cost: 1.0        # [-] extra cost per metre through unknown cells (allowed)
+occupied_threshold: 50   # [0..100] a /map cell at or above this is an obstacle (the mapping
+                         #     node publishes 100 occupied, 0 free, -1 unknown)
+start_search_radius: 0.6 # [m] a start inside the lethal band plans from the nearest free cell
+goal_search_radius: 1.0  # [m] a goal inside it is moved to the nearest free cell within this
+
 # -- display -------------------------------------------------------------------------------
 viz_rate: 5.0            # [Hz] simulated; /navigation/markers (force arrow, goal, minima)
 force_arrow_scale: 0.5   # [m per m/s^2] length of the force arrow
@@ -126,6 +147,8 @@ profiles:
     explore_step: 1.0
     side_clearance: 0.0
     escape_side_rule: report
+    global_fallback: false   # issue 14's fallback and its new minimum tests are not the report's
+    oscillation_window: 0.0
     # kept from the default profile (no report counterpart; they only add safety):
     # max_wheel_speed (a motor limit; id 8 with it: 361 s, 0 contacts, odometry error
     # 0.08 m; without it 381 s, 0.43 m), retrace, stall_time, lm_grace, lm_persist,

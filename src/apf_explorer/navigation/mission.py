@@ -42,6 +42,20 @@ minimum within ``same_radius`` of an earlier one on the same leg is escaped with
 random move instead (the assignment's "random solutions"): a random direction away
 from the goal's side, a random length that grows with every repeat, so the robot
 never stays trapped; the mission's time limit is the last resort (outcome "aborted").
+
+Global fallback (issue 14; ``global_fallback``, the default profile's, off in
+``profile:=report``): a minimum is also detected when the robot stayed within
+``oscillation_distance`` over ``oscillation_window`` (oscillation), and when, after a
+detour, it comes back to a minimum of the same leg (the same minimum met twice,
+"revisit"). On a minimum the mission plans a path to its goal on the latest occupancy
+grid (:mod:`apf_explorer.navigation.global_planner`: A*, obstacles inflated by the
+robot's radius and a margin, unknown cells allowed at a cost) and gives the APF, as its
+attractive goal, the path point ``lookahead`` ahead of the robot; the APF still repels
+from every lidar return. It replans when a new map arrives and when the robot is more
+than ``path_deviation`` off the path, and hands back to the plain APF (toward the real
+goal) once the robot is ``release_distance`` past the minimum with a straight line to
+the goal free on the map; a minimum met twice is followed to the goal. Without a map or
+a path, or after ``max_replans`` detours that did not get past, the escapes above run.
 """
 import math
 from dataclasses import dataclass
@@ -238,6 +252,13 @@ class MissionConfig:
     random_cap: float = 6.0           # [m] longest random move
     stall_time: float = 12.0          # [s] no progress for this long = trapped; 0 = off
     stall_progress: float = 0.3       # [m] progress that counts
+    oscillation_window: float = 0.0   # [s] moved less than oscillation_distance over this
+    oscillation_distance: float = 0.3  # [m]   window = trapped (oscillating); 0 = off
+    global_fallback: bool = False     # on a local minimum: plan on the map (issue 14)
+    lookahead: float = 1.0            # [m] of path ahead of the robot: the APF's goal
+    release_distance: float = 1.0     # [m] plain APF again this far past the minimum ...
+    path_deviation: float = 1.0       # [m] farther than this from the path: replan
+    max_replans: int = 3              # failed detours on one leg before the escapes
     max_time: float = 900.0           # [s] simulated; beyond it the mission aborts
     marker_max_id: int = ARUCO_ORIGINAL_MAX_ID
 
@@ -328,6 +349,32 @@ class _GoTo:
         self.started = None
         self.best = float('inf')
         self.best_t = None
+        self.window = []                  # (t, x, y) samples for the oscillation test
+        self.replans = 0                  # detours since the last one that got past
+        self.detour = None                # _Detour while a global path is followed
+        self.released = False             # a detour of this leg handed back to the APF
+        self.left_minima = False          # ... and the robot has left the minima since
+
+
+class _Detour:
+    """A global path followed by the APF: its points are the attractive goals."""
+
+    def __init__(self, plan, minimum, pinned):
+        self.set_plan(plan)
+        self.minimum = np.asarray(minimum, dtype=float)  # where the APF was trapped
+        self.pinned = pinned              # the same minimum met twice: follow to the goal
+        self.target = self.points[-1]
+
+    def set_plan(self, plan):
+        self.plan = plan
+        self.points = plan.points
+        seg = np.hypot(*np.diff(self.points, axis=0).T) if len(self.points) > 1 else []
+        self.arc = np.concatenate(([0.0], np.cumsum(seg)))
+        self.index = 0
+        self.stamp = plan.stamp
+
+    def remaining(self):
+        return float(self.arc[-1] - self.arc[self.index])
 
 
 class _Rotate:
@@ -357,8 +404,8 @@ class MinimumEvent:
     t: float
     position: Tuple[float, float]
     goal: Tuple[float, float]
-    trigger: str                      # 'eq35' or 'stall'
-    escape: str                       # 'bracket' or 'random'
+    trigger: str                      # 'eq35', 'stall', 'oscillation' or 'revisit'
+    escape: str                       # 'bracket', 'random' or 'global' (a planned path)
 
 
 # --------------------------------------------------------------------------- mission
@@ -375,9 +422,12 @@ class Mission:
     ``last_step`` (the planner's last :class:`~apf_explorer.navigation.apf.ApfStep`).
     """
 
-    def __init__(self, config, planner, rng=None):
+    def __init__(self, config, planner, rng=None, global_planner=None):
         self.cfg = config
         self.planner = planner
+        self.global_planner = global_planner   # GlobalPlanner, used if global_fallback
+        self.grid = None                  # latest GridMap (set_map), planning frame
+        self.plans = []                   # (t, status, length [m], seconds) of each plan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.state = 'start'
         self.room = None
@@ -407,6 +457,7 @@ class Mission:
         self._entry = {}                  # room name -> retrace waypoint
         self._last_pos = None
         self._leg_after_escape = None
+        self._leg_detail = None           # the leg's detail line while a detour runs
 
     # -- public ---------------------------------------------------------------------
     @property
@@ -416,6 +467,19 @@ class Mission:
     @property
     def local_minima(self):
         return len(self.minima)
+
+    def set_map(self, grid):
+        """The latest occupancy grid (a :class:`~apf_explorer.navigation.global_planner.
+        GridMap` in the odometry frame); may be called from another thread."""
+        self.grid = grid
+
+    @property
+    def detour(self):
+        """The :class:`_Detour` being followed (path points, target), or None."""
+        act = self._activity
+        if isinstance(act, _Moves) and self._leg_after_escape is not None:
+            act = self._leg_after_escape[0]
+        return getattr(act, 'detour', None)
 
     def abort(self, t, reason):
         """End the mission now (outcome 'aborted')."""
@@ -461,7 +525,10 @@ class Mission:
             'path_length_m': round(self.path_length, 3),
             'local_minima': len(self.minima),
             'escapes': {'bracket': sum(1 for m in self.minima if m.escape == 'bracket'),
-                        'random': sum(1 for m in self.minima if m.escape == 'random')},
+                        'random': sum(1 for m in self.minima if m.escape == 'random'),
+                        'global': sum(1 for m in self.minima if m.escape == 'global')},
+            'plans': [{'t': round(t, 2), 'status': st, 'length_m': round(length, 2),
+                       'ms': round(1000.0 * sec, 1)} for t, st, length, sec in self.plans],
             'minima': [{'t': round(m.t, 2), 'x': round(m.position[0], 3),
                         'y': round(m.position[1], 3), 'trigger': m.trigger,
                         'escape': m.escape} for m in self.minima],
@@ -539,6 +606,7 @@ class Mission:
             self.cfg.arrive_tolerance if stop else self.cfg.pass_tolerance)
         self._activity = _GoTo(goal, stop, tol, timeout)
         self._leg_minima = []
+        self._leg_detail = None
         self.planner.reset(obs.pose[:2])
 
     def _leave_room(self, obs, why):
@@ -595,21 +663,127 @@ class Mission:
             return None
         obstacles = (obs.scan.sector_points(self.planner.gains.sector)
                      if obs.scan is not None else np.zeros((0, 2)))
-        step = self.planner.step(pos, obs.velocity, act.goal, obstacles, obs.dt)
+        target = act.goal if act.detour is None else self._follow(act, obs, pos)
+        step = self.planner.step(pos, obs.velocity, target, obstacles, obs.dt)
         self.last_step = step
-        if dist < act.best - cfg.stall_progress:
-            act.best, act.best_t = dist, obs.t
+        progress = dist if act.detour is None else act.detour.remaining()
+        if progress < act.best - cfg.stall_progress:
+            act.best, act.best_t = progress, obs.t
         trigger = None
         if step.local_minimum:
             trigger = 'eq35'
         elif (cfg.stall_time > 0 and obs.t - act.best_t > cfg.stall_time
               and dist >= act.tolerance):
             trigger = 'stall'
+        elif self._oscillating(act, obs, pos, dist):
+            trigger = 'oscillation'
+        elif self._revisiting(act, pos):
+            trigger = 'revisit'
         if trigger is not None:
-            self._escape(obs, act, step, trigger)
+            repeat = self._note_minimum(pos)
+            if not self._plan_detour(obs, act, pos, trigger, repeat):
+                self._escape(obs, act, step, trigger, repeat)
             return None
         return Command('track', tuple(step.sp_q), tuple(step.sp_v),
-                       force=tuple(step.f_t), goal=tuple(act.goal))
+                       force=tuple(step.f_t), goal=tuple(target))
+
+    # -- global fallback (issue 14) ---------------------------------------------------
+    def _oscillating(self, act, obs, pos, dist):
+        """No progress over a window: the robot stayed within ``oscillation_distance``
+        of where it was ``oscillation_window`` ago, and of everywhere in between, while
+        its goal is farther than the APF's switch radius."""
+        cfg = self.cfg
+        if cfg.oscillation_window <= 0.0:
+            return False
+        win = act.window
+        if not win or obs.t - win[-1][0] >= 0.1:
+            win.append((obs.t, float(pos[0]), float(pos[1])))
+        while len(win) > 1 and obs.t - win[1][0] >= cfg.oscillation_window:
+            win.pop(0)
+        if obs.t - win[0][0] < cfg.oscillation_window or dist <= self.planner.gains.switch_radius:
+            return False
+        xy = np.array([(x, y) for _, x, y in win])
+        return float(np.max(np.hypot(*(xy - pos).T))) < cfg.oscillation_distance
+
+    def _revisiting(self, act, pos):
+        """Back at a minimum of this leg after a detour handed over to the APF: the
+        same minimum met twice (caught at once, without waiting for a stall)."""
+        if not act.released or not self._leg_minima:
+            return False
+        near = min(math.hypot(*(pos - where)) for where, _ in self._leg_minima)
+        if not act.left_minima:
+            act.left_minima = near > self.cfg.same_radius
+            return False
+        return near < 0.5 * self.cfg.same_radius
+
+    def _plan(self, obs, pos, goal):
+        plan = self.global_planner.plan(self.grid, pos, goal)
+        self.plans.append((obs.t, plan.status, plan.length, plan.seconds))
+        return plan
+
+    def _plan_detour(self, obs, act, pos, trigger, repeat):
+        """On a minimum: a path to the goal on the latest map, followed by the APF
+        (True), or False (no fallback, no map, no path, too many detours: the escapes)."""
+        cfg = self.cfg
+        if not cfg.global_fallback or self.global_planner is None or self.grid is None:
+            return False
+        if act.replans >= cfg.max_replans:
+            return False
+        plan = self._plan(obs, pos, act.goal)
+        if not plan.ok:
+            return False
+        act.replans += 1
+        pinned = repeat > 0 or act.released
+        self.minima.append(MinimumEvent(obs.t, (float(pos[0]), float(pos[1])),
+                                        (float(act.goal[0]), float(act.goal[1])),
+                                        trigger, 'global'))
+        act.detour = _Detour(plan, pos, pinned)
+        act.best, act.best_t = float('inf'), obs.t
+        act.window = []
+        act.released = False
+        self.planner.reset(pos)
+        if self._leg_detail is None:
+            self._leg_detail = self.detail
+        self.detail = ("local minimum at (%.2f, %.2f) (%s): following a %.1f m path on the "
+                       "map%s" % (pos[0], pos[1], trigger, plan.length,
+                                  " to the goal (met twice)" if pinned else ""))
+        return True
+
+    def _follow(self, act, obs, pos):
+        """The APF's attractive goal on the detour: the path point ``lookahead`` ahead
+        of the robot's nearest path point. Replans on a new map or when the robot is
+        off the path; hands back to the plain APF once past the obstacle."""
+        cfg = self.cfg
+        d = act.detour
+        grid = self.grid
+        if grid is not None and grid.stamp != d.stamp:
+            plan = self._plan(obs, pos, act.goal)   # the map changed
+            if plan.ok:
+                d.set_plan(plan)
+            else:
+                d.stamp = grid.stamp
+        pts, arc = d.points, d.arc
+        hi = int(np.searchsorted(arc, arc[d.index] + cfg.lookahead + 1.0)) + 1
+        j = d.index + int(np.argmin(np.hypot(*(pts[d.index:hi] - pos).T)))
+        d.index = j
+        if math.hypot(*(pts[j] - pos)) > cfg.path_deviation:
+            plan = self._plan(obs, pos, act.goal)
+            if plan.ok:
+                d.set_plan(plan)
+                pts, arc = d.points, d.arc
+        if (not d.pinned and grid is not None
+                and math.hypot(*(pos - d.minimum)) > cfg.release_distance
+                and arc[d.index] > cfg.release_distance
+                and self.global_planner.line_free(grid, pos, act.goal)):
+            act.detour = None               # past the obstacle: the plain APF again
+            act.released, act.left_minima, act.replans = True, False, 0
+            act.best, act.best_t = float('inf'), obs.t
+            if self._leg_detail is not None:
+                self.detail, self._leg_detail = self._leg_detail, None
+            return act.goal
+        k = int(np.searchsorted(arc, arc[d.index] + cfg.lookahead))
+        d.target = pts[min(k, len(pts) - 1)]
+        return d.target
 
     def _arrived(self, obs, timed_out=False):
         cfg = self.cfg
@@ -712,17 +886,21 @@ class Mission:
         return best
 
     # -- local minima ---------------------------------------------------------------
-    def _escape(self, obs, goto, step, trigger):
+    def _note_minimum(self, pos):
+        """Record a minimum of this leg; returns how often it was met before (0: new)."""
+        for i, (where, count) in enumerate(self._leg_minima):
+            if math.hypot(*(pos - where)) < self.cfg.same_radius:
+                self._leg_minima[i] = (where, count + 1)
+                return count + 1
+        self._leg_minima.append((np.array(pos, dtype=float), 0))
+        return 0
+
+    def _escape(self, obs, goto, step, trigger, repeat):
         cfg = self.cfg
         pos = np.array(obs.pose[:2], dtype=float)
-        repeat = 0
-        for i, (where, count) in enumerate(self._leg_minima):
-            if math.hypot(*(pos - where)) < cfg.same_radius:
-                repeat = count + 1
-                self._leg_minima[i] = (where, repeat)
-                break
-        else:
-            self._leg_minima.append((pos, 0))
+        goto.detour = None
+        if self._leg_detail is not None:
+            self.detail, self._leg_detail = self._leg_detail, None
         toward = unit(goto.goal - pos)
         if not toward.any():
             toward = np.array([math.cos(obs.pose[2]), math.sin(obs.pose[2])])
@@ -806,5 +984,6 @@ class Mission:
         self._leg_after_escape = None
         self._activity = goto
         goto.best, goto.best_t = float('inf'), obs.t
+        goto.window, goto.replans = [], 0
         self.detail = detail
         self.planner.reset(obs.pose[:2])

@@ -72,6 +72,10 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
 from apf_explorer.navigation.safety import InputWatch, control_cycle
+# global fallback on /map (issue 14)
+from nav_msgs.msg import OccupancyGrid
+from rospy.numpy_msg import numpy_msg
+from apf_explorer.navigation.global_planner import GlobalPlanner, GridMap, PlannerConfig
 
 PROG = 'navigation'
 PROMPT = "Set the id to search among 8, 26 and 582: "
@@ -185,6 +189,22 @@ def read_params(get_param):
     if m['random_max'] < m['random_min']:
         raise params.ParamError("parameters ~random_min=%r > ~random_max=%r: expected "
                                 "random_min <= random_max" % (m['random_min'], m['random_max']))
+    # global fallback on the map (issue 14): apf_explorer.navigation.global_planner
+    m['global_fallback'] = chk(g, '~global_fallback', False, bool)
+    for key, default in (('oscillation_window', 0.0), ('oscillation_distance', 0.3)):
+        m[key] = chk(g, '~' + key, default, float, minimum=0.0)
+    for key, default in (('lookahead', 1.0), ('release_distance', 1.0),
+                         ('path_deviation', 1.0)):
+        m[key] = pos(g, '~' + key, default)
+    m['max_replans'] = chk(g, '~max_replans', 3, int, minimum=0)
+    gp = {}
+    for key, default in (('robot_radius', 0.30), ('inflation_margin', 0.30),
+                         ('margin_cost', 8.0), ('unknown_cost', 1.0),
+                         ('start_search_radius', 0.6), ('goal_search_radius', 1.0)):
+        gp[key] = chk(g, '~' + key, default, float, minimum=0.0)
+    gp['margin'] = gp.pop('inflation_margin')
+    gp['occupied_threshold'] = chk(g, '~occupied_threshold', 50, int, minimum=1, maximum=100)
+    p['global_planner'] = gp
     p['mission'] = m
     return p
 
@@ -238,7 +258,9 @@ class NavigationNode(object):
         m = dict(cfg['mission'])
         self.mission = Mission(MissionConfig(target_id=target_id, **m),
                                ApfPlanner(ApfGains(**cfg['gains'])),
-                               rng=np.random.default_rng(cfg['seed']))
+                               rng=np.random.default_rng(cfg['seed']),
+                               global_planner=GlobalPlanner(PlannerConfig(
+                                   **cfg['global_planner'])) if m['global_fallback'] else None)
         self.controller = IoLinController(**cfg['controller'])
         self.stale = cfg['stale_timeout']
         self.warn_period = cfg['warn_period']
@@ -285,6 +307,8 @@ class NavigationNode(object):
         rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
         rospy.Subscriber('aruco_marker_publisher/markers_list', UInt32MultiArray,
                          self._on_markers, queue_size=20)
+        if m['global_fallback']:      # issue 14: the grid for the global fallback
+            rospy.Subscriber('map', numpy_msg(OccupancyGrid), self._on_map, queue_size=1)
         self._status_text = None
         self._publish_status()
         rospy.loginfo("navigation: target id %d, profile %s, rooms %s", target_id,
@@ -318,6 +342,30 @@ class NavigationNode(object):
             odom = self._odom
             self._scan_msg = (now, msg, None if odom is None else odom[1:4])
             self.watch.seen(self._scan_name, now, msg.header.stamp.to_sec())
+
+    def _on_map(self, msg):
+        """The latest /map to the mission, placed in the odometry frame with tf (the
+        cells stay the message's own numpy array: numpy_msg deserialises with frombuffer)."""
+        try:
+            tf = self._tf_buffer.lookup_transform(self.cfg['odom_frame'], msg.header.frame_id,
+                                                  rospy.Time(0))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                tf2_ros.ExtrapolationException) as err:
+            rospy.logwarn_throttle(self.warn_period, "navigation: /map not used: no tf %s <- "
+                                   "%s: %s" % (self.cfg['odom_frame'], msg.header.frame_id, err))
+            return
+        t, o = tf.transform.translation, msg.info.origin
+        yaw_t, yaw_o = _yaw(tf.transform.rotation), _yaw(o.orientation)
+        c, s = math.cos(yaw_t), math.sin(yaw_t)
+        origin = (t.x + c * o.position.x - s * o.position.y,
+                  t.y + s * o.position.x + c * o.position.y, yaw_t + yaw_o)
+        try:
+            grid = GridMap.from_flat(msg.data, msg.info.width, msg.info.height,
+                                     msg.info.resolution, origin, msg.header.stamp.to_sec())
+        except ValueError as err:
+            rospy.logwarn_throttle(self.warn_period, "navigation: /map not used: %s" % err)
+            return
+        self.mission.set_map(grid)
 
     def _on_markers(self, msg):
         with self._lock:
@@ -564,12 +612,31 @@ class NavigationNode(object):
             out.markers.append(self._marker('local_minima', i, Marker.SPHERE, ev.position[0],
                                             ev.position[1], 0.15, (0.25, 0.25, 0.25),
                                             _color(0.8, 0.0, 0.8, 0.8)))
+        self._detour_markers(out)
         self.p_markers.publish(out)
         self._viz_count += 1
         if self._viz_count % self.cfg['path_every'] == 0:
             with self._lock:
                 self._path.header.stamp = rospy.Time.from_sec(obs.t)
                 self.p_path.publish(self._path)
+
+    def _detour_markers(self, out):
+        """Issue 14: the global path being followed and its waypoint (deleted when none)."""
+        detour = self.mission.detour
+        path = self._marker('global_path', 0, Marker.LINE_STRIP, 0.0, 0.0, 0.0,
+                            (0.05, 0.0, 0.0), _color(0.0, 0.8, 0.2, 0.9))
+        wp = self._marker('path_waypoint', 0, Marker.SPHERE, 0.0, 0.0, 0.2, (0.2, 0.2, 0.2),
+                          _color(0.0, 0.8, 0.2, 0.9))
+        if detour is None:
+            path.action = wp.action = Marker.DELETE
+        else:
+            pts = detour.points[detour.index::4]
+            path.points = [Point(float(px), float(py), 0.05) for px, py in pts]
+            if len(path.points) < 2:
+                path.points.append(Point(float(detour.points[-1][0]),
+                                         float(detour.points[-1][1]), 0.05))
+            wp.pose.position = Point(float(detour.target[0]), float(detour.target[1]), 0.2)
+        out.markers += [path, wp]
 
     # -- run ------------------------------------------------------------------------------
     def run(self):
