@@ -414,3 +414,84 @@ def test_planner_user_error_aborts_and_is_raised_for_the_one_line_exit(monkeypat
     assert result['outcome'] == 'aborted'
     assert result['reason'] == "planner error: no tf from robot_footprint to the scan's frame hokuyo"
     assert errors == []                 # run_main prints the one line
+
+
+# ------------------------------------------------------------------ global fallback (issue 14)
+
+
+def raster(geometry, x0, y0, width, height, res=0.05):
+    """An occupancy grid of the geometry's segments (what a perfect mapper would give)."""
+    from apf_explorer.navigation.global_planner import GridMap
+    h, w = int(round(height / res)), int(round(width / res))
+    ys, xs = np.mgrid[0:h, 0:w]
+    cx, cy = x0 + (xs + 0.5) * res, y0 + (ys + 0.5) * res
+    occ = np.zeros((h, w), bool)
+    for p, e in zip(geometry.p, geometry.e):
+        t = np.clip(((cx - p[0]) * e[0] + (cy - p[1]) * e[1]) / float(e @ e), 0.0, 1.0)
+        occ |= np.hypot(cx - p[0] - t * e[0], cy - p[1] - t * e[1]) <= res * 0.75
+    return GridMap(np.where(occ, 100, 0).astype(np.int8), res, (x0, y0, 0.0))
+
+
+def fallback_mission(target, rooms, **overrides):
+    from apf_explorer.navigation.global_planner import GlobalPlanner, PlannerConfig
+    cfg = navnode.read_params(yaml_store(**overrides))
+    m = dict(cfg['mission'], rooms=rooms)
+    return (Mission(MissionConfig(target_id=target, **m), ApfPlanner(ApfGains(**cfg['gains'])),
+                    rng=np.random.default_rng(0),
+                    global_planner=GlobalPlanner(PlannerConfig(**cfg['global_planner']))),
+            IoLinController(**cfg['controller']))
+
+
+def test_global_fallback_plans_round_the_u_and_reaches_the_goal_without_escapes():
+    rooms = [Room('behind', (6.0, 0.0), (1.0, 0.0), max_steps=0)]
+    mission, controller = fallback_mission(1, rooms)
+    geometry = u_trap()
+    mission.set_map(raster(geometry, -2.0, -4.0, 12.0, 8.0))
+    reached, paths, clear = [], [], []
+
+    def watch(t, robot, m, cmd):
+        if m.rooms_visited and not reached:
+            reached.append(t)
+        if m.detour is not None and not paths:
+            paths.append(m.detour.points.copy())
+    res = run_mission(mission, controller, geometry, t_max=300.0, on_step=watch)
+    assert reached, "the robot stayed trapped"
+    first = mission.minima[0]
+    assert first.escape == 'global' and first.t < reached[0]
+    assert reached[0] - first.t < 60.0               # issue 14: past the trap within 60 s
+    assert all(m.escape == 'global' for m in mission.minima), mission.minima
+    assert paths and paths[0][:, 1].__abs__().max() > 1.5   # round an arm of the U
+    assert res['min_clearance'] > 0.15
+    assert mission.plans and all(p[1] == 'ok' for p in mission.plans)
+    r = mission.result()
+    assert r['escapes']['global'] == len(mission.minima) and r['escapes']['bracket'] == 0
+
+
+def test_without_a_map_the_fallback_uses_the_reports_escapes():
+    rooms = [Room('behind', (6.0, 0.0), (1.0, 0.0), max_steps=0)]
+    mission, controller = fallback_mission(1, rooms)
+    reached = []
+    run_mission(mission, controller, u_trap(), t_max=300.0,
+                on_step=lambda t, r, m, c: reached.append(t) if m.rooms_visited and not reached else None)
+    assert reached and mission.minima and mission.minima[0].escape == 'bracket'
+
+
+def test_report_profile_has_no_fallback_and_no_new_minimum_tests():
+    rep = navnode.read_params(yaml_store('report'))['mission']
+    assert rep['global_fallback'] is False and rep['oscillation_window'] == 0.0
+    default = navnode.read_params(yaml_store())['mission']
+    assert default['global_fallback'] is True and default['oscillation_window'] > 0.0
+
+
+def test_oscillation_is_a_minimum_when_the_robot_stays_put_far_from_its_goal():
+    mission, _ = default_mission(1, rooms=[Room('far', (8.0, 0.0), (1.0, 0.0))])
+    goto = types.SimpleNamespace(window=[])
+    pos = np.zeros(2)
+    hits = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k), pos + 0.05 * (k % 2),
+                                 8.0) for k in range(100)]
+    window = mission.cfg.oscillation_window
+    assert not any(hits[:int(window / 0.1)]) and hits[-1]
+    goto = types.SimpleNamespace(window=[])
+    moving = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k),
+                                   np.array([0.05 * k, 0.0]), 8.0) for k in range(100)]
+    assert not any(moving)
