@@ -51,6 +51,32 @@ generator:
     thickness: 0.2           # [m] of the three boxes
     height: 1.0              # [m] of the three boxes (the lidar is 0.2 m up)
     rgba: [0.55, 0.42, 0.3, 1.0]   # plain brown
+    # The class of trap worlds (issue 14; trap_world(seed, variant=i), bench/montecarlo
+    # --trap N cycles through them): a U or an L (``shapes``; an L keeps one arm, left or
+    # right at random) of the sizes above, on every leg of the tour, mid-leg and, where the
+    # leg passes a door, just before it; the mouth toward the leg's start; the passage
+    # and point clearances above keep a way round it open. Legs as the mission drives
+    # them: start = where the robot leaves (the spawn, or the retrace point 3.5 m back
+    # on its way into the previous room), end = a room's arrival point or base,
+    # door = where the leg passes the door of the room it enters (original-world.md:
+    # room 1's west opening x 5, y -4.03..-0.1; room 2's east opening x -5, y
+    # -2.57..0.48; room 3's west opening x 5, y 6.3..9.9), marker_room = the room whose
+    # marker the run searches, so that the mission drives that leg.
+    # A leg may narrow mid_along, lateral, inner_width, depth or door_distance for itself:
+    # the first leg passes cylinder 1 1.1 m away and room 1's door 1.5 m after it, so its
+    # trap stands between the spawn and the cylinder, smaller (outer 1.4-1.7 m); room 3's
+    # opening starts 0.9 m from where the way to it passes the wall's end.
+    legs:
+      - {name: base_room1, start: [0.0, 0.0], end: room1, marker_room: room1, door: null,
+         mid_along: [0.22, 0.25], lateral: [-0.6, -0.3], inner_width: [1.0, 1.3],
+         depth: [0.8, 0.9]}
+      - {name: room1_room2, start: [4.5, -1.5], end: room2, marker_room: room2, door: [-5.0, -1.5]}
+      - {name: room2_room3, start: [-4.0, -1.5], end: room3, marker_room: room3, door: [5.0, 8.1],
+         lateral: [0.3, 0.8], door_distance: [1.2, 2.0]}
+      - {name: room3_base, start: [4.2, 6.9], end: base, marker_room: room3, door: null}
+    shapes: [U, L]
+    mid_along: [0.35, 0.65]  # [-] mid-leg: the U's back at this fraction of the leg, uniform
+    door_distance: [0.6, 2.0] # [m] door: from the back's outer face to the door, uniform
 
 bench:
   absent_id: 99            # marker id in no room (not_found expected), ...

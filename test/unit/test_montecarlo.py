@@ -287,7 +287,12 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     assert [c["kind"] for c in calls] == ["random"] * 3 + ["trap"]
     assert [c["seed"] for c in calls] == [r.noise_seed for r in plan]
     assert [c["marker_id"] for c in calls[:3]] == [r.marker_id for r in plan[:3]]
-    assert calls[3]["marker_id"] == 26                       # the trap room's marker
+    # the trap run searches the marker of the room its variant's leg leads the mission to
+    from apf_explorer.worlds import generator
+    variants = generator.trap_variants(generator.load_config())
+    spec = mc.plan_runs(3, 1, 0, [582, 26, 8], variants=len(variants))[3]
+    room = variants[spec.variant].leg.marker_room
+    assert calls[3]["marker_id"] == {"room1": 582, "room2": 26, "room3": 8}[room]
     assert all(os.path.isabs(c["world"]) and os.path.exists(c["world"]) for c in calls)
     assert all(c["params"] == {mc.SUPERVISOR_ANALYSIS: False} for c in calls)
     assert all(c["timeout"] == mc.BenchConfig().wall_timeout for c in calls)
@@ -300,3 +305,16 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     assert any(f.startswith("trap not entered") for f in trap["failures"])
     assert (results / "montecarlo.md").exists()
     assert "goals: MISSED" in capsys.readouterr().out
+
+
+def test_trap_runs_cycle_through_every_trap_variant():
+    from apf_explorer.worlds import generator
+    n = len(generator.trap_variants(generator.load_config()))
+    runs = mc.plan_runs(0, 2 * n, 5, [582, 26, 8], variants=n)
+    got = [r.variant for r in runs]
+    assert sorted(got[:n]) == list(range(n)) and got[n:] == got[:n]
+    # the seeds are those of the plan without variants (variants add no draw to them)
+    plain = mc.plan_runs(0, 2 * n, 5, [582, 26, 8])
+    assert [(r.world_seed, r.noise_seed) for r in runs] == \
+        [(r.world_seed, r.noise_seed) for r in plain]
+    assert all(r.variant is None for r in plain)

@@ -340,3 +340,62 @@ def test_marker_rooms_of_a_world(tmp_path):
 <collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision>
 </link></model></world></sdf>""")
     assert g.marker_rooms(str(tmp_path / "bare.world")) is None
+
+
+# ------------------------------------------------------------- the class of traps (issue 14)
+
+
+def test_trap_variants_cover_every_leg_both_shapes_and_the_doors(cfg):
+    variants = g.trap_variants(cfg)
+    legs = {v.leg.name for v in variants}
+    assert {"base_room1", "room1_room2", "room2_room3", "room3_base"} <= legs
+    assert {v.shape for v in variants} == {"U", "L"}
+    assert {v.placement for v in variants} == {"mid", "door"}
+    ends = {v.leg.end for v in variants}
+    assert "base" in ends and {"room1", "room2", "room3"} <= ends   # to rooms and home
+
+
+@pytest.mark.parametrize("index", range(12))
+def test_every_trap_variant_is_placed_open_toward_the_robot_with_a_way_round(cfg, base, index):
+    variants = g.trap_variants(cfg)
+    if index >= len(variants):
+        pytest.skip("fewer variants configured")
+    v = variants[index]
+    gen = g.trap_world(index + 11, cfg, variant=index)
+    trap = gen.metadata["trap"]
+    assert trap["variant"] == v.name and trap["shape"] == v.shape
+    names = sorted(m.name for m in gen.world.models if m.name.startswith("trap_"))
+    assert len(names) == (3 if v.shape == "U" else 2) and "trap_back" in names
+    # outer size 1-2.5 m, the mouth toward the leg's start
+    assert 1.0 <= trap["inner_width"] + 2 * trap["thickness"] <= 2.5
+    assert 0.7 <= trap["depth"] <= 2.0
+    start, back, d = (np.array(trap[k]) for k in ("leg_start", "back", "direction"))
+    to_start = start - back
+    assert float(to_start @ d) < -trap["depth"]          # the start lies before the mouth
+    assert abs(float(to_start @ np.array(trap["left"]))) < trap["inner_width"] / 2.0 + \
+        float(np.linalg.norm(to_start)) * math.sin(math.radians(cfg.trap.yaw_jitter_deg) + 0.1)
+    if v.placement == "door":
+        door = np.array(v.leg.door)
+        assert float(np.linalg.norm(door - back)) <= 2.0 + trap["thickness"] + 1.0
+    # the passage: every box at least 2 robot radii + margin from every wall and cylinder
+    scene = g.analyse(base, cfg)
+    placement = g.TrapPlacement(back, d, np.array(trap["left"]), trap["inner_width"],
+                                trap["depth"], trap["thickness"], trap["height"],
+                                tuple(start), tuple(trap["leg_end"]), trap["shape"],
+                                trap["side"] or 1)
+    assert g.trap_problems(placement, scene, scene.cylinders, cfg) == []
+    # the run searches the marker of the room the leg leads the mission to
+    assert scene.marker_room[trap["marker_id"]] == v.leg.marker_room
+
+
+def test_bad_trap_legs_are_one_line_errors():
+    goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
+    with pytest.raises(g.ParamError, match=r"generator\.trap\.legs\[0\]\.end='attic'"):
+        g.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "attic",
+                                               "marker_room": "room1"}]}}, goals=goals)
+    with pytest.raises(g.ParamError, match=r"generator\.trap\.shapes"):
+        g.config_from_dict({"trap": {"shapes": ["O"]}}, goals=goals)
+    with pytest.raises(g.ParamError, match=r"unknown key\(s\) colour"):
+        g.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "base",
+                                               "marker_room": "room1", "colour": 1}]}},
+                           goals=goals)

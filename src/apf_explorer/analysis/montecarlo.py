@@ -109,11 +109,15 @@ class RunSpec:
     world_seed: int
     noise_seed: int
     marker_id: Optional[int]     # None for trap runs: the trap room's marker
+    variant: Optional[int] = None   # trap runs: index into generator.trap_variants
 
 
-def plan_runs(n, traps, seed, ids, cfg=BenchConfig()):
+def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0):
     """The runs of one benchmark: ``n`` random worlds (ids drawn among ``ids``, the absent
-    id with probability ``absent_probability``), then ``traps`` trap worlds."""
+    id with probability ``absent_probability``), then ``traps`` trap worlds, cycling
+    through the ``variants`` trap variants (generator.trap_variants: every leg, mid-leg
+    and at a door, U and L) from a random one, so that a run of ``variants`` traps or
+    more meets each; 0 variants: the configured default U."""
     if cfg.absent_id in ids:
         raise UserError("bench.absent_id=%d is a marker of the world (%s): choose another"
                         % (cfg.absent_id, ", ".join(map(str, ids))))
@@ -125,9 +129,13 @@ def plan_runs(n, traps, seed, ids, cfg=BenchConfig()):
         pick = int(rng.integers(0, len(ids)))
         runs.append(RunSpec("world_%02d" % (i + 1), "random", world_seed, noise_seed,
                             cfg.absent_id if absent else int(ids[pick])))
+    # the first variant from a stream of its own: the seeds stay those of the plan
+    # without variants
+    first = int(np.random.default_rng([int(seed), 14]).integers(0, variants)) if variants else 0
     for i in range(traps):
         world_seed, noise_seed = (int(v) for v in rng.integers(0, SEED_RANGE, size=2))
-        runs.append(RunSpec("trap_%02d" % (i + 1), "trap", world_seed, noise_seed, None))
+        runs.append(RunSpec("trap_%02d" % (i + 1), "trap", world_seed, noise_seed, None,
+                            (first + i) % variants if variants else None))
     return runs
 
 
@@ -207,6 +215,7 @@ def score_run(spec, meta, result, nav_result, track, contacts_max=None, cfg=Benc
            "sim_time_s": result.get("sim_time_s"), "wall_time_s": result.get("wall_time_s"),
            "path_length_m": result.get("path_length_m"),
            "local_minima": result.get("local_minima"), "contacts": None,
+           "variant": (meta.get("trap") or {}).get("variant"),
            "final_xy": None, "base_distance_m": None, "trap": None}
     if note:
         failures.append(note)
@@ -319,7 +328,8 @@ def table_rows(records):
         escape = None if trap is None else (
             "not entered" if not trap["entered"] else
             "%.1f" % trap["escape_s"] if trap["escape_s"] is not None else "stuck")
-        rows.append([r["name"], str(r["world_seed"]), str(r["noise_seed"]),
+        rows.append([r["name"] + (" (%s)" % r["variant"] if r.get("variant") else ""),
+                     str(r["world_seed"]), str(r["noise_seed"]),
                      _cell(r["marker_id"]),
                      r["expected"] + ("" if r["expected_room"] is None
                                       else " (%s)" % r["expected_room"]),
@@ -433,13 +443,17 @@ def execute(spec, out_dir, gen_cfg, cfg, keep_all=False, log=print):
         shutil.rmtree(run_dir)
     os.makedirs(run_dir)
     world_path = os.path.join(run_dir, "world.world")
-    make = generator.trap_world if spec.kind == "trap" else generator.generate_world
-    gen = make(spec.world_seed, gen_cfg)
+    if spec.kind == "trap":
+        gen = generator.trap_world(spec.world_seed, gen_cfg, variant=spec.variant)
+    else:
+        gen = generator.generate_world(spec.world_seed, gen_cfg)
     generator.save(gen, world_path)
     meta = gen.metadata
     marker_id = spec.marker_id if spec.kind != "trap" else meta["trap"]["marker_id"]
-    log("%s: %s world (seed %d), marker %s, noise seed %d ..." % (
-        spec.name, spec.kind, spec.world_seed, marker_id, spec.noise_seed))
+    log("%s: %s world (seed %d%s), marker %s, noise seed %d ..." % (
+        spec.name, spec.kind, spec.world_seed,
+        ", %s" % meta["trap"]["variant"] if (meta.get("trap") or {}).get("variant") else "",
+        marker_id, spec.noise_seed))
     # the supervisor's own analysis would draw the path over rooms.world: the benchmark
     # analyses failed runs itself, over the generated world
     run = run_mission(marker_id, run_dir, cfg.wall_timeout, world=world_path,
@@ -515,7 +529,8 @@ def main(argv=None):
     base = generator.analyse(generator.sdf.load_world(gen_cfg.path(gen_cfg.base_world)),
                              gen_cfg)
     ids = [m.id for m in base.markers]
-    runs = plan_runs(args.n, args.trap, args.seed, ids, cfg)
+    runs = plan_runs(args.n, args.trap, args.seed, ids, cfg,
+                     len(generator.trap_variants(gen_cfg)))
     out_dir = os.path.abspath(args.out or os.path.join(
         PKG_DIR, "runs", "montecarlo-" + time.strftime("%Y%m%d-%H%M%S")))
     os.makedirs(out_dir, exist_ok=True)

@@ -81,6 +81,54 @@ class TrapConfig:
     thickness: float = 0.2
     height: float = 1.0
     rgba: Tuple[float, float, float, float] = (0.55, 0.42, 0.3, 1.0)
+    # the class of trap worlds (issue 14): :func:`trap_variants`
+    legs: Tuple["TrapLeg", ...] = ()
+    shapes: Tuple[str, ...] = ("U", "L")
+    mid_along: Tuple[float, float] = (0.35, 0.65)
+    door_distance: Tuple[float, float] = (0.6, 2.0)
+
+
+SHAPES = ("U", "L")
+
+
+@dataclass(frozen=True)
+class TrapLeg:
+    """A leg of the tour a trap can be put on: from ``start`` [m] to ``end`` (a room's
+    arrival point, 'base', or [x, y]); the trap run searches ``marker_room``'s marker so
+    that the mission drives this leg; ``door`` [m]: where the leg passes a door (None:
+    no door on it)."""
+    name: str
+    start: Tuple[float, float]
+    end: object
+    marker_room: str
+    door: object = None
+    overrides: Tuple[Tuple[str, Tuple[float, float]], ...] = ()   # (key, range) for this leg
+
+
+LEG_OVERRIDES = ("mid_along", "lateral", "inner_width", "depth", "door_distance")
+
+
+@dataclass(frozen=True)
+class TrapVariant:
+    """One kind of trap world: a ``shape`` (U or L) on a ``leg``, mid-leg or within
+    ``door_distance`` of its door (``placement`` 'mid' or 'door')."""
+    leg: TrapLeg
+    placement: str
+    shape: str
+
+    @property
+    def name(self):
+        return "%s_%s_%s" % (self.leg.name, self.placement, self.shape)
+
+
+def trap_variants(cfg):
+    """Every trap variant of the configuration, in a fixed order (leg, placement, shape)."""
+    out = []
+    for leg in cfg.trap.legs:
+        for placement in ("mid", "door") if leg.door is not None else ("mid",):
+            for shape in cfg.trap.shapes:
+                out.append(TrapVariant(leg, placement, shape))
+    return out
 
 
 @dataclass(frozen=True)
@@ -233,6 +281,42 @@ def config_from_dict(section, base_dir=PKG_DIR, goals=None):
         rgba=tuple(float(c) for c in rgba))
     if trap.inner_width[0] <= 0.0 or trap.depth[0] <= 0.0:
         raise ParamError("parameter generator.trap.inner_width / depth: expected > 0")
+    shapes = check_value("generator.trap.shapes", trap_in.get("shapes", list(tdef.shapes)), list)
+    if not shapes or any(v not in SHAPES for v in shapes):
+        raise ParamError("parameter generator.trap.shapes=%r: expected a non-empty list of %s"
+                         % (shapes, " and ".join(SHAPES)))
+    legs = []
+    for i, leg in enumerate(check_value("generator.trap.legs", trap_in.get("legs", []), list)):
+        key = "generator.trap.legs[%d]" % i
+        if not isinstance(leg, dict) or not {"name", "start", "end", "marker_room"} <= set(leg):
+            raise ParamError("parameter %s=%r: expected {name, start: [x, y], end: room | "
+                             "base | [x, y], marker_room, door: [x, y] | null}" % (key, leg))
+        end = leg["end"]
+        if isinstance(end, str):
+            if end != "base" and end not in rooms:
+                raise ParamError("parameter %s.end=%r: expected a room name (%s), base or "
+                                 "[x, y]" % (key, end, ", ".join(rooms)))
+        else:
+            end = _number_pair(key + ".end", end, ordered=False)
+        door = leg.get("door")
+        extra = set(leg) - {"name", "start", "end", "marker_room", "door"} - set(LEG_OVERRIDES)
+        if extra:
+            raise ParamError("parameter %s: unknown key(s) %s (ranges that may be set per leg: "
+                             "%s)" % (key, ", ".join(sorted(extra)), ", ".join(LEG_OVERRIDES)))
+        overrides = tuple((k, _number_pair("%s.%s" % (key, k), leg[k]))
+                          for k in LEG_OVERRIDES if k in leg)
+        legs.append(TrapLeg(
+            check_value(key + ".name", leg["name"], str),
+            _number_pair(key + ".start", leg["start"], ordered=False), end,
+            check_value(key + ".marker_room", leg["marker_room"], str, choices=list(rooms)),
+            None if door is None else _number_pair(key + ".door", door, ordered=False),
+            overrides))
+    mid_along = tpair("mid_along", 0.0)
+    if mid_along[1] > 1.0:
+        raise ParamError("parameter generator.trap.mid_along=%r: expected fractions in 0..1"
+                         % (list(mid_along),))
+    trap = replace(trap, legs=tuple(legs), shapes=tuple(shapes), mid_along=mid_along,
+                   door_distance=tpair("door_distance", 0.0))
     marker_z = _number_pair("generator.marker_z", get("marker_z", list(default.marker_z)))
     if marker_z[0] < 0.0:
         raise ParamError("parameter generator.marker_z=%r: expected heights >= 0"
@@ -662,15 +746,20 @@ class TrapPlacement:
     height: float
     leg_start: Tuple[float, float]
     leg_end: Tuple[float, float]
+    shape: str = "U"          # U: both arms; L: the back and the arm on ``side``
+    side: int = 1             # L only: +1 the left arm, -1 the right one
 
     def boxes(self):
-        """(model name, centre xy, size (along d, along l, z), yaw) of the three boxes."""
+        """(model name, centre xy, size (along d, along l, z), yaw) of the boxes."""
         w, dp, t = self.inner_width, self.depth, self.thickness
         yaw = math.atan2(self.d[1], self.d[0])
         arm = self.back - self.d * dp / 2.0
-        return [("trap_back", self.back + self.d * t / 2.0, (t, w + 2 * t, self.height), yaw),
-                ("trap_left", arm + self.l * (w + t) / 2.0, (dp, t, self.height), yaw),
-                ("trap_right", arm - self.l * (w + t) / 2.0, (dp, t, self.height), yaw)]
+        out = [("trap_back", self.back + self.d * t / 2.0, (t, w + 2 * t, self.height), yaw)]
+        if self.shape == "U" or self.side > 0:
+            out.append(("trap_left", arm + self.l * (w + t) / 2.0, (dp, t, self.height), yaw))
+        if self.shape == "U" or self.side < 0:
+            out.append(("trap_right", arm - self.l * (w + t) / 2.0, (dp, t, self.height), yaw))
+        return out
 
     def polygons(self):
         out = []
@@ -689,6 +778,7 @@ class TrapPlacement:
 
     def metadata(self):
         return {"leg_start": list(self.leg_start), "leg_end": list(self.leg_end),
+                "shape": self.shape, "side": self.side if self.shape == "L" else 0,
                 "back": _r(self.back), "direction": _r(self.d), "left": _r(self.l),
                 "inner_width": round(self.inner_width, 4), "depth": round(self.depth, 4),
                 "thickness": self.thickness, "height": self.height,
@@ -724,9 +814,20 @@ def trap_problems(trap, scene, cylinders, cfg):
     return problems
 
 
-def place_trap(scene, cylinders, cfg, rng):
-    """A :class:`TrapPlacement` across the configured leg."""
+def _leg_point(cfg, where):
+    if isinstance(where, str):
+        return np.array(cfg.base if where == "base" else cfg.arrivals[where], dtype=float)
+    return np.array(where, dtype=float)
+
+
+def place_trap(scene, cylinders, cfg, rng, variant=None):
+    """A :class:`TrapPlacement` across the configured leg (``variant`` None: the
+    ``leg_start`` .. ``leg_end`` leg, a U ``along`` from its start), or of a
+    :class:`TrapVariant`: mid-leg (``mid_along``, fractions of the leg) or with its back's
+    outer face ``door_distance`` before the leg's door, mouth toward the leg's start."""
     tc = cfg.trap
+    if variant is not None:
+        return _place_variant(scene, cylinders, cfg, rng, variant)
     start = np.array(tc.leg_start, dtype=float)
     end = np.array(cfg.arrivals[tc.leg_end] if isinstance(tc.leg_end, str) else tc.leg_end,
                    dtype=float)
@@ -749,6 +850,39 @@ def place_trap(scene, cylinders, cfg, rng):
     raise GeneratorError("generator.trap: no U along the leg from (%.2f, %.2f) to (%.2f, %.2f) "
                          "keeps clear of walls, cylinders and goals in %d tries"
                          % (start[0], start[1], end[0], end[1], cfg.max_tries))
+
+
+def _place_variant(scene, cylinders, cfg, rng, variant):
+    leg = variant.leg
+    tc = replace(cfg.trap, **dict(leg.overrides))
+    start = np.array(leg.start, dtype=float)
+    end = _leg_point(cfg, leg.end)
+    aim = end if variant.placement == "mid" else np.array(leg.door, dtype=float)
+    span = float(np.linalg.norm(aim - start))
+    if span < 1e-6:
+        raise GeneratorError("generator.trap.legs %s: start and %s are the same point"
+                             % (leg.name, "end" if variant.placement == "mid" else "door"))
+    d0 = (aim - start) / span
+    l0 = np.array([-d0[1], d0[0]])
+    for _ in range(cfg.max_tries):
+        if variant.placement == "mid":
+            along = rng.uniform(*tc.mid_along) * span
+        else:
+            along = span - rng.uniform(*tc.door_distance) - tc.thickness
+        lateral = rng.uniform(*tc.lateral)
+        jitter = math.radians(rng.uniform(-tc.yaw_jitter_deg, tc.yaw_jitter_deg))
+        yaw = math.atan2(d0[1], d0[0]) + jitter
+        d = np.array([math.cos(yaw), math.sin(yaw)])
+        side = 1 if rng.random() < 0.5 else -1
+        trap = TrapPlacement(start + along * d0 + lateral * l0, d, np.array([-d[1], d[0]]),
+                             rng.uniform(*tc.inner_width), rng.uniform(*tc.depth),
+                             tc.thickness, tc.height, tuple(start), tuple(end),
+                             variant.shape, side)
+        if not trap_problems(trap, scene, cylinders, cfg):
+            return trap
+    raise GeneratorError("generator.trap: no %s %s on leg %s keeps clear of walls, cylinders "
+                         "and goals in %d tries" % (variant.placement, variant.shape, leg.name,
+                                                    cfg.max_tries))
 
 
 # ------------------------------------------------------------------------ new worlds
@@ -843,16 +977,23 @@ def generate_world(seed, cfg=None, base=None):
     return GeneratedWorld(new, meta)
 
 
-def trap_world(seed, cfg=None, base=None):
-    """The base world plus a U-shaped trap of three boxes: a GeneratedWorld."""
+def trap_world(seed, cfg=None, base=None, variant=None):
+    """The base world plus a trap: a GeneratedWorld. ``variant``: None (a U of three
+    boxes across the configured leg), a :class:`TrapVariant`, or an index into
+    :func:`trap_variants`."""
     cfg = cfg or load_config()
+    if isinstance(variant, int):
+        variants = trap_variants(cfg)
+        if not variants:
+            raise GeneratorError("generator.trap.legs: none configured")
+        variant = variants[variant % len(variants)]
     world, base_path = _base(cfg, base)
     scene = analyse(world, cfg)
     clash = [m.name for m in world.models if m.name in TRAP_MODELS]
     if clash:
         raise GeneratorError("the base world already has a model named %s" % clash[0])
     rng = np.random.default_rng(int(seed))
-    trap = place_trap(scene, scene.cylinders, cfg, rng)
+    trap = place_trap(scene, scene.cylinders, cfg, rng, variant)
     boxes = [_box_model(n, c, s, y, cfg.trap.rgba) for n, c, s, y in trap.boxes()]
     new = replace(world, name="%s_trap_seed%d" % (world.name, int(seed)),
                   models=list(world.models) + boxes)
@@ -861,10 +1002,13 @@ def trap_world(seed, cfg=None, base=None):
                                         None, m.position) for m in scene.markers]
     meta["cylinders"] = [{"model": c.model, "radius": c.radius, "from": _r(c.centre),
                           "to": _r(c.centre), "shift": 0.0} for c in scene.cylinders]
-    room = cfg.trap.marker_room
+    room = cfg.trap.marker_room if variant is None else variant.leg.marker_room
     target = [m.id for m in scene.markers if scene.marker_room[m.id] == room]
     meta["trap"] = dict(trap.metadata(), marker_room=room,
                         marker_id=target[0] if target else None)
+    if variant is not None:
+        meta["trap"].update(variant=variant.name, leg=variant.leg.name,
+                            placement=variant.placement)
     return GeneratedWorld(new, meta)
 
 
@@ -1029,9 +1173,10 @@ def describe(meta):
                                                                *c["to"]))
     trap = meta.get("trap")
     if trap:
-        lines.append("trap: U %.2f m wide, %.2f m deep, back at (%.2f, %.2f), mouth toward "
+        lines.append("trap: %s %.2f m wide, %.2f m deep, back at (%.2f, %.2f), mouth toward "
                      "(%.2f, %.2f); search marker %s in %s"
-                     % (trap["inner_width"], trap["depth"], *trap["back"],
+                     % (trap.get("shape", "U"), trap["inner_width"], trap["depth"],
+                        *trap["back"],
                         *trap["leg_start"], trap["marker_id"], trap["marker_room"]))
     return lines
 
@@ -1042,14 +1187,28 @@ def main(argv=None):
         description="Write an unseen variant of the rooms world (markers moved on their "
                     "rooms' walls, cylinders moved) or a trap world, with its metadata "
                     "JSON next to it.")
-    parser.add_argument("out", help="world file to write (NAME.world; NAME.json beside it)")
+    parser.add_argument("out", nargs="?",
+                        help="world file to write (NAME.world; NAME.json beside it)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--trap", action="store_true", help="a trap world instead")
+    parser.add_argument("--variant", type=int, help="with --trap: the trap variant's index "
+                        "(leg, placement, shape; --list-variants) instead of the default U")
+    parser.add_argument("--list-variants", action="store_true",
+                        help="print the trap variants and exit")
     parser.add_argument("--base", help="base world (default: generator.base_world)")
     parser.add_argument("--config", help="configuration (default config/montecarlo.yaml)")
     args = parser.parse_args(argv)
     cfg = load_config(args.config)
-    gen = (trap_world if args.trap else generate_world)(args.seed, cfg, args.base)
+    if args.list_variants:
+        for i, v in enumerate(trap_variants(cfg)):
+            print("%2d  %s (search marker of %s)" % (i, v.name, v.leg.marker_room))
+        return 0
+    if args.out is None:
+        parser.error("the world file to write is required")
+    if args.trap:
+        gen = trap_world(args.seed, cfg, args.base, args.variant)
+    else:
+        gen = generate_world(args.seed, cfg, args.base)
     loaded = save(gen, args.out)
     print(sdf.summary(loaded))
     for line in describe(gen.metadata):
