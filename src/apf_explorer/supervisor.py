@@ -97,7 +97,6 @@ class Supervisor:
 
     def __init__(self):
         import rospy
-        from nav_msgs.msg import Odometry
         from std_msgs.msg import Float64, String, UInt32
         from apf_explorer import params as P
         self.rospy = rospy
@@ -146,7 +145,9 @@ class Supervisor:
                 stdin=subprocess.DEVNULL, start_new_session=True)
         rospy.Subscriber("mission/status", String, self._on_status, queue_size=10)
         rospy.Subscriber("mission/result", String, self._on_result, queue_size=1)
-        rospy.Subscriber("odom", Odometry, self._on_odom, queue_size=50)
+        # /odom at 200 Hz for the distance driven: only its position is read, from the
+        # bytes (apf_explorer.rawmsg), the message is not deserialised whole
+        rospy.Subscriber("odom", rospy.AnyMsg, self._on_odom, queue_size=50)
         rospy.Subscriber("sim/real_time_factor", Float64, self._on_rtf, queue_size=2)
         rospy.Subscriber("sim/contacts", UInt32, self._on_contacts, queue_size=2)
         self._line("run folder %s%s" % (self.run_dir, ", recording %d topics" % len(topics)
@@ -177,14 +178,18 @@ class Supervisor:
         with self._lock:
             self.result = result
 
-    def _on_odom(self, msg):
-        p = msg.pose.pose.position
+    def _on_odom(self, raw):
+        from apf_explorer import rawmsg
+        try:
+            x, y, _ = rawmsg.read_odometry(raw._buff, twist=False).position
+        except rawmsg.RawMessageError:
+            return                    # the navigation node reports bad odometry
         with self._lock:
             if self._last_xy is not None:
-                step = math.hypot(p.x - self._last_xy[0], p.y - self._last_xy[1])
+                step = math.hypot(x - self._last_xy[0], y - self._last_xy[1])
                 if step < 1.0:        # a reset jumps back to the start: not driving
                     self.distance += step
-            self._last_xy = (p.x, p.y)
+            self._last_xy = (x, y)
 
     def _on_rtf(self, msg):
         self.rtf = msg.data

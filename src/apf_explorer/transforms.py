@@ -15,6 +15,13 @@ def quat_to_matrix(q):
     ])
 
 
+def quaternion_yaw(q):
+    """Yaw [rad] in (-pi, pi] of a quaternion (x, y, z, w): the rotation about z of its
+    z-y-x Euler angles (tf's getYaw)."""
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def quaternion_from_matrix(rotation):
     """(x, y, z, w) unit quaternion of a 3x3 rotation matrix, w >= 0."""
     m = np.asarray(rotation, dtype=float)

@@ -406,16 +406,26 @@ def fake_ros(monkeypatch):
     return Fake()
 
 
+def _raw(msg):
+    """``msg`` as the node's rospy.AnyMsg subscribers get it: its serialised bytes."""
+    import io
+    buff = io.BytesIO()
+    msg.serialize(buff)
+    raw = node.rospy.AnyMsg()
+    raw._buff = buff.getvalue()
+    return raw
+
+
 def wheels(*values):
     from std_msgs.msg import Float32MultiArray
-    return Float32MultiArray(data=list(values))
+    return _raw(Float32MultiArray(data=list(values)))
 
 
 def imu(yaw):
     from sensor_msgs.msg import Imu
     m = Imu()
     m.orientation.z, m.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    return m
+    return _raw(m)
 
 
 def test_node_waits_for_encoders_then_integrates_with_elapsed_time(fake_ros):

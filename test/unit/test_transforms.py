@@ -34,3 +34,12 @@ def test_multiply_composes_rotations_and_compose_poses():
                      (0.0, 0.0, 0.0, 1.0))
     assert np.allclose(p, (1.0, 3.0, 0.0), atol=1e-12)
     assert np.allclose(q, _axis_angle((0, 0, 1), math.pi / 2), atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -2.5, math.pi - 1e-6, 1.0])
+def test_quaternion_yaw_inverts_a_rotation_about_z(yaw):
+    q = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    assert T.quaternion_yaw(q) == pytest.approx(yaw, abs=1e-9)
+    # a roll does not change the yaw of z-y-x Euler angles
+    roll = T.quaternion_multiply(q, (math.sin(0.2), 0.0, 0.0, math.cos(0.2)))
+    assert T.quaternion_yaw(roll) == pytest.approx(yaw, abs=1e-9)

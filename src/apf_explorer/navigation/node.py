@@ -63,7 +63,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, Float64, String, UInt32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from apf_explorer import params
+from apf_explorer import params, rawmsg
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.jsonio import write_json
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
@@ -72,6 +72,8 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
 from apf_explorer.navigation.safety import InputWatch, control_cycle
+from apf_explorer.simrate import synchronous_publisher
+from apf_explorer.transforms import quaternion_yaw
 # global fallback on /map (issue 14)
 from nav_msgs.msg import OccupancyGrid
 from rospy.numpy_msg import numpy_msg
@@ -290,20 +292,21 @@ class NavigationNode(object):
 
         self._tf_buffer = tf2_ros.Buffer()
         self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
-        self.p_left = rospy.Publisher('left_wheel_velocity_controller/command', Float64,
-                                      queue_size=1)
-        self.p_right = rospy.Publisher('right_wheel_velocity_controller/command', Float64,
-                                       queue_size=1)
+        # The 100 Hz topics are sent from the threads that make them (queue_size None):
+        # rospy's queued publisher hands every message to a thread per subscriber, a
+        # thread switch that costs more CPU than the send (simrate.synchronous_publisher).
+        self.p_left = synchronous_publisher('left_wheel_velocity_controller/command', Float64)
+        self.p_right = synchronous_publisher('right_wheel_velocity_controller/command', Float64)
         self.p_status = rospy.Publisher('mission/status', String, queue_size=10, latch=True)
         self.p_result = rospy.Publisher('mission/result', String, queue_size=1, latch=True)
-        self.p_setpoint = rospy.Publisher('navigation/setpoint', Odometry, queue_size=10)
-        self.p_error = rospy.Publisher('navigation/tracking_error', Float64, queue_size=10)
-        self.p_latency = rospy.Publisher('navigation/scan_to_command_latency', Float64,
-                                         queue_size=10)
+        self.p_setpoint = synchronous_publisher('navigation/setpoint', Odometry)
+        self.p_error = synchronous_publisher('navigation/tracking_error', Float64)
+        self.p_latency = synchronous_publisher('navigation/scan_to_command_latency', Float64)
         self.p_markers = rospy.Publisher('navigation/markers', MarkerArray, queue_size=2,
                                          latch=True)
         self.p_path = rospy.Publisher('navigation/odom_path', Path, queue_size=1, latch=True)
-        rospy.Subscriber('odom', Odometry, self._on_odom, queue_size=20, tcp_nodelay=True)
+        # /odom (200 Hz) raw: the pose and twist are read from the bytes (apf_explorer.rawmsg)
+        rospy.Subscriber('odom', rospy.AnyMsg, self._on_odom, queue_size=20, tcp_nodelay=True)
         rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
         rospy.Subscriber('aruco_marker_publisher/markers_list', UInt32MultiArray,
                          self._on_markers, queue_size=20)
@@ -315,24 +318,31 @@ class NavigationNode(object):
                       cfg['profile'], ", ".join(r.name for r in self.mission.cfg.rooms))
 
     # -- callbacks ---------------------------------------------------------------------
-    def _on_odom(self, msg):
-        p = msg.pose.pose
-        yaw = _yaw(p.orientation)
-        tw = msg.twist.twist.linear
+    def _on_odom(self, raw):
+        try:
+            msg = rawmsg.read_odometry(raw._buff)
+        except rawmsg.RawMessageError as err:
+            rospy.logwarn_throttle(self.warn_period, "navigation: dropping a malformed "
+                                   "odom message: %s" % err)
+            return
+        (px, py, pz), q = msg.position, msg.orientation
+        yaw = quaternion_yaw(q)
+        lin = msg.linear
         c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy = c * tw.x - s * tw.y, s * tw.x + c * tw.y   # child frame -> odom frame
+        vx, vy = c * lin[0] - s * lin[1], s * lin[0] + c * lin[1]   # child -> odom frame
         now = rospy.get_time()
         with self._lock:
-            self._odom = (now, p.position.x, p.position.y, yaw, vx, vy)
-            self.watch.seen(self._odom_name, now, msg.header.stamp.to_sec())
+            self._odom = (now, px, py, yaw, vx, vy)
+            self.watch.seen(self._odom_name, now, msg.stamp)
         last = self._path_last
-        if last is None or math.hypot(p.position.x - last[0],
-                                      p.position.y - last[1]) >= self.cfg['path_spacing']:
-            self._path_last = (p.position.x, p.position.y)
+        if last is None or math.hypot(px - last[0], py - last[1]) >= self.cfg['path_spacing']:
+            self._path_last = (px, py)
             ps = PoseStamped()
             ps.header.frame_id = self.cfg['odom_frame']
-            ps.header.stamp = msg.header.stamp
-            ps.pose = p
+            ps.header.stamp = rospy.Time.from_sec(msg.stamp)
+            pos, ori = ps.pose.position, ps.pose.orientation
+            pos.x, pos.y, pos.z = px, py, pz
+            ori.x, ori.y, ori.z, ori.w = q
             with self._lock:
                 self._path.poses.append(ps)
 

@@ -24,11 +24,10 @@ import threading
 import rospy
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu
-from std_msgs.msg import Float32MultiArray, String
+from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from apf_explorer import params
+from apf_explorer import params, rawmsg
 from apf_explorer.errors import run_main
 from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
 from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
@@ -156,7 +155,9 @@ class OdometryNode(object):
         self._odom_pub = synchronous_publisher('odom', Odometry)
         self._tf_pub = synchronous_publisher('/tf', TFMessage)
         self._tf_msg = TFMessage(transforms=self._tf_list)
-        self._wheels_sub = rospy.Subscriber('diff_wheels/vel', Float32MultiArray,
+        # The inputs (200 and 150 Hz) are read from their bytes (apf_explorer.rawmsg):
+        # the node uses two floats of one and the quaternion of the other.
+        self._wheels_sub = rospy.Subscriber('diff_wheels/vel', rospy.AnyMsg,
                                             self._on_wheels, queue_size=10,
                                             tcp_nodelay=True)
         self._odom_loss = ()         # odom_loss windows of the fault schedule, if any
@@ -164,7 +165,7 @@ class OdometryNode(object):
                                             queue_size=1)
         self._imu_sub = None
         if self.use_imu:
-            self._imu_sub = rospy.Subscriber('imu', Imu, self._on_imu, queue_size=10,
+            self._imu_sub = rospy.Subscriber('imu', rospy.AnyMsg, self._on_imu, queue_size=10,
                                              tcp_nodelay=True)
         rospy.loginfo("odometry: %.0f Hz, yaw from %s, wheel radius %.4f m (L x%.4f, "
                       "R x%.4f), wheelbase %.4f m (x%.4f)%s",
@@ -175,8 +176,11 @@ class OdometryNode(object):
                       if cfg['calibration_file'] else "")
 
     # -- callbacks -----------------------------------------------------------------
-    def _on_wheels(self, msg):
-        data = msg.data
+    def _on_wheels(self, raw):
+        try:
+            data = rawmsg.read_float32_array(raw._buff)
+        except rawmsg.RawMessageError:
+            data = ()
         if len(data) < 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
             rospy.logwarn_throttle(self.warn_period, "odometry: dropping malformed "
                                    "diff_wheels/vel message %r (need finite [left, right] "
@@ -187,14 +191,17 @@ class OdometryNode(object):
             self._wheels = (float(data[0]), float(data[1]))
             self._wheels_stamp = now
 
-    def _on_imu(self, msg):
-        q = msg.orientation
-        norm2 = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
+    def _on_imu(self, raw):
+        try:
+            _, (qx, qy, qz, qw) = rawmsg.read_imu_orientation(raw._buff)
+        except rawmsg.RawMessageError:
+            qx = qy = qz = qw = float('nan')
+        norm2 = qx * qx + qy * qy + qz * qz + qw * qw
         if not (math.isfinite(norm2) and norm2 > 1e-12):
             rospy.logwarn_throttle(self.warn_period, "odometry: dropping imu message "
                                    "with an invalid orientation quaternion")
             return
-        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        yaw = yaw_from_quaternion(qx, qy, qz, qw)
         now = rospy.Time.now()
         with self._lock:
             self._imu_yaw = yaw

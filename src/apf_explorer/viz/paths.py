@@ -9,6 +9,8 @@ ground truth is for display only: no planning or control node reads it.
 import math
 import threading
 
+from apf_explorer.transforms import quaternion_yaw
+
 
 class PathAccumulator:
     """Decimated list of (stamp, x, y, z, qx, qy, qz, qw) poses."""
@@ -21,7 +23,7 @@ class PathAccumulator:
     def add(self, stamp, position, orientation):
         x, y, z = position
         qx, qy, qz, qw = orientation
-        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        yaw = quaternion_yaw(orientation)
         if self.poses:
             _, px, py = self.poses[-1][:3]
             turned = abs(math.atan2(math.sin(yaw - self._last_yaw), math.cos(yaw - self._last_yaw)))
@@ -44,7 +46,7 @@ class PathPublisher:
 
     def __init__(self):
         import rospy
-        from nav_msgs.msg import Odometry, Path
+        from nav_msgs.msg import Path
         from apf_explorer import params as P
         self.rospy = rospy
         get = rospy.get_param
@@ -57,24 +59,31 @@ class PathPublisher:
             acc = PathAccumulator(step, turn)
             pub = rospy.Publisher("paths/" + name, Path, queue_size=1, latch=True)
             self.paths[name] = [acc, pub, None]
-            rospy.Subscriber(topic, Odometry, self._on_odom, callback_args=name, queue_size=20)
+            # 200 and 100 Hz: the stamp, frame and pose are read from the bytes
+            # (apf_explorer.rawmsg), not deserialised whole
+            rospy.Subscriber(topic, rospy.AnyMsg, self._on_odom, callback_args=name,
+                             queue_size=20)
 
-    def _on_odom(self, msg, name):
+    def _on_odom(self, raw, name):
+        from apf_explorer import rawmsg
+        try:
+            msg = rawmsg.read_odometry(raw._buff, twist=False)
+        except rawmsg.RawMessageError:
+            return
         acc, _, frame = self.paths[name]
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
         with self._lock:
-            if acc.poses and msg.header.stamp.to_sec() < acc.poses[-1][0]:
+            if acc.poses and msg.stamp < acc.poses[-1][0]:
                 acc.clear()                      # simulated time went back: a new run
-            self.paths[name][2] = msg.header.frame_id
-            acc.add(msg.header.stamp.to_sec(), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+            self.paths[name][2] = msg.frame_id
+            acc.add(msg.stamp, msg.position, msg.orientation)
 
     def publish(self):
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Path
         rospy = self.rospy
         for name, (acc, pub, frame) in self.paths.items():
-            if frame is None:
-                continue
+            if frame is None or pub.get_num_connections() == 0:
+                continue          # for rviz only: built when someone listens (latched)
             with self._lock:
                 poses = list(acc.poses)
             path = Path()
