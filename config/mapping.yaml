@@ -36,10 +36,12 @@ maxUrange: 20.0      # [m] beams are used up to here: longer ones clear cells up
                      #   matched yaw error, ~0.003 rad, is 6 cm = 1.2 cells at 20 m)
 
 # -- when a scan is processed (any one suffices) --------------------------------------------
-linearUpdate: 0.2    # [m] travelled since the last processed scan (gmapping: 1.0; the robot
-                     #   drives at ~0.5 m/s, so about 2.5 matched scans per second)
-angularUpdate: 0.1   # [rad] turned since the last processed scan (gmapping: 0.5; turns on the
-                     #   spot at 0.5 rad/s are where passive odometry's yaw drifts)
+linearUpdate: 1.0    # [m] travelled since the last processed scan (gmapping's default; the
+                     #   robot drives at ~0.5 m/s: a matched scan every ~2 s. The other scans
+                     #   cost only their header and a tf lookup. bench/map_accuracy's replays
+                     #   score the same at 0.2 and 1.0 with either odometry)
+angularUpdate: 0.5   # [rad] turned since the last processed scan (gmapping's default; turns
+                     #   on the spot at 0.5 rad/s: one a second)
 temporalUpdate: -1.0 # [s] time since the last processed scan; negative = off (gmapping)
 particles: 1         # [-] one scan-matched hypothesis; no particle filter (only 1 accepted)
 

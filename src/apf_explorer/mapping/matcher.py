@@ -609,26 +609,42 @@ class Mapper:
             self._field_cache = (layout, (i0, i1, j0, j1), occupied, field.labels)
         return field
 
-    def add_scan(self, stamp, odom_pose, ranges, range_min, range_max, beam_origin, beam_dirs):
-        """Feed one scan. stamp [s]; odom_pose (x, y, theta) of the base in the odom frame;
-        ranges [m]; range_min/range_max [m] of the scan; beam_origin (2,) and beam_dirs
-        (N x 2): the laser position and the unit beam directions in the base frame.
-        Returns a :class:`ScanUpdate`.
-        """
-        t0 = time.process_time()
+    def due(self, stamp, odom_pose):
+        """Account for the motion to ``odom_pose`` (x, y, theta) at ``stamp`` [s] and say
+        whether this scan is to be processed (step 1 of the class docstring). Call it
+        for every scan, then :meth:`process` for those it accepts: the ranges of the
+        others are never needed (the node does not even deserialise them)."""
         odom_pose = tuple(float(v) for v in odom_pose)
         if self.last_odom is not None:
             inc = compose(inverse(self.last_odom), odom_pose)
             self.linear_distance += math.hypot(inc[0], inc[1])
             self.angular_distance += abs(inc[2])
         self.last_odom = odom_pose
-        due = (self.last_processed_time is None
-               or self.linear_distance >= self.linear_update
-               or self.angular_distance >= self.angular_update
-               or (self.temporal_update > 0
-                   and stamp - self.last_processed_time >= self.temporal_update))
-        if not due:
-            return ScanUpdate(False, self.pose_of(odom_pose), odom_pose)
+        return (self.last_processed_time is None
+                or self.linear_distance >= self.linear_update
+                or self.angular_distance >= self.angular_update
+                or (self.temporal_update > 0
+                    and stamp - self.last_processed_time >= self.temporal_update))
+
+    def add_scan(self, stamp, odom_pose, ranges, range_min, range_max, beam_origin, beam_dirs):
+        """Feed one scan. stamp [s]; odom_pose (x, y, theta) of the base in the odom frame;
+        ranges [m]; range_min/range_max [m] of the scan; beam_origin (2,) and beam_dirs
+        (N x 2): the laser position and the unit beam directions in the base frame.
+        Returns a :class:`ScanUpdate`: :meth:`due`, then :meth:`process` if due.
+        """
+        t0 = time.process_time()
+        if not self.due(stamp, odom_pose):
+            return ScanUpdate(False, self.pose_of(self.last_odom), self.last_odom)
+        return self.process(stamp, odom_pose, ranges, range_min, range_max, beam_origin,
+                            beam_dirs, t0)
+
+    def process(self, stamp, odom_pose, ranges, range_min, range_max, beam_origin, beam_dirs,
+                t0=None):
+        """Match and integrate a scan :meth:`due` accepted (steps 2-4); arguments as
+        :meth:`add_scan`'s; t0: process time the update started (for cpu_time)."""
+        if t0 is None:
+            t0 = time.process_time()
+        odom_pose = tuple(float(v) for v in odom_pose)
         valid, length, mark = classify_beams(ranges, range_min, range_max, self.max_range,
                                         self.max_urange)
         pose = self.pose_of(odom_pose)

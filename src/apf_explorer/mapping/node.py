@@ -30,6 +30,7 @@ first scan is kept: robot_state_publisher's latched static tf is not sent again)
 """
 import array
 import math
+import struct
 import threading
 
 import numpy as np
@@ -38,16 +39,18 @@ import tf2_ros
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap, GetMapResponse
-from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
+from apf_explorer.mapping import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
+from apf_explorer.mapping.tfcache import TfCache, TfLookupError, yaw_of as rotation_yaw
 
 PROG = 'slam_gmapping'
 PLANAR_TOLERANCE = 0.001    # |laser z . base z| must be 1 within this (as slam_gmapping)
+TF_CACHE_TIME = 30.0        # [s] history of every dynamic tf edge (the tf2 buffer's was 30 s)
 
 
 
@@ -92,8 +95,8 @@ def read_params(get_param):
     p['maxRange'] = params.checked(get_param, '~maxRange', 0.0, minimum=0.0)
     p['maxUrange'] = params.checked(get_param, '~maxUrange', 0.0, minimum=0.0)
     # update policy
-    p['linearUpdate'] = params.checked(get_param, '~linearUpdate', 0.2, minimum=0.0)
-    p['angularUpdate'] = params.checked(get_param, '~angularUpdate', 0.1, minimum=0.0)
+    p['linearUpdate'] = params.checked(get_param, '~linearUpdate', 1.0, minimum=0.0)
+    p['angularUpdate'] = params.checked(get_param, '~angularUpdate', 0.5, minimum=0.0)
     p['temporalUpdate'] = params.checked(get_param, '~temporalUpdate', -1.0)
     particles = get_param('~particles', 1)
     if isinstance(particles, bool) or not isinstance(particles, int) or particles != 1:
@@ -140,12 +143,34 @@ def build_mapper(cfg, range_max):
                   cfg['temporalUpdate'], max_range, max_urange)
 
 
-def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+class RawOccupancyGrid(OccupancyGrid):
+    """nav_msgs/OccupancyGrid whose ``data`` is the cells' int8 bytes, written as they
+    are (genpy packs an int8[] item by item from a Python sequence). The bytes on the
+    wire are OccupancyGrid's; subscribers deserialise it as usual."""
+
+    __slots__ = ()
+
+    def serialize(self, buff):
+        data = self.data
+        self.data = b""
+        try:
+            OccupancyGrid.serialize(self, buff)   # ends with the array's length, 0
+        finally:
+            self.data = data
+        buff.seek(buff.tell() - 4)
+        buff.write(struct.pack("<I", len(data)))
+        buff.write(data)
+
+    def as_message(self):
+        """A plain OccupancyGrid of the same content (for the GetMap response, whose
+        genpy code packs the map's fields itself)."""
+        msg = OccupancyGrid(header=self.header, info=self.info)
+        msg.data = array.array('b', self.data)
+        return msg
 
 
 def _rotation_matrix(q):
-    x, y, z, w = q.x, q.y, q.z, q.w
+    x, y, z, w = q
     n = x * x + y * y + z * z + w * w
     s = 2.0 / n if n > 0 else 0.0
     return np.array([
@@ -156,8 +181,13 @@ def _rotation_matrix(q):
 
 def laser_geometry(transform, angle_min, angle_increment, count):
     """(origin (2,), dirs (count x 2)) of the beams in the base frame, from the tf
-    base -> laser (geometry_msgs/Transform). Raises ValueError if not planar."""
-    rot = _rotation_matrix(transform.rotation)
+    base -> laser: a geometry_msgs/Transform or ((x, y, z), (qx, qy, qz, qw)) as
+    tfcache.TfCache gives. Raises ValueError if not planar."""
+    if hasattr(transform, "rotation"):
+        r, t = transform.rotation, transform.translation
+        transform = ((t.x, t.y, t.z), (r.x, r.y, r.z, r.w))
+    translation, rotation = transform
+    rot = _rotation_matrix(rotation)
     if abs(abs(rot[2, 2]) - 1.0) > PLANAR_TOLERANCE:
         raise ValueError("the laser is not mounted planar (its z axis in the base frame is "
                          "(%.3f, %.3f, %.3f); it must be +-z)" % tuple(rot[:, 2]))
@@ -165,8 +195,7 @@ def laser_geometry(transform, angle_min, angle_increment, count):
     local = np.column_stack((np.cos(angles), np.sin(angles), np.zeros(count)))
     dirs = (local @ rot.T)[:, :2]
     dirs /= np.linalg.norm(dirs, axis=1)[:, None]
-    t = transform.translation
-    return np.array([t.x, t.y]), dirs
+    return np.array(translation[:2], dtype=np.float64), dirs
 
 
 class SlamGmapping(object):
@@ -184,7 +213,7 @@ class SlamGmapping(object):
       ``~occ_thresh`` 0.25;
     - ``~maxRange`` [m] 0 (= first scan's range_max - 0.01), ``~maxUrange`` [m] 0
       (= maxRange); beam rules in grid.py;
-    - updates: ``~linearUpdate`` [m] 0.2, ``~angularUpdate`` [rad] 0.1,
+    - updates: ``~linearUpdate`` [m] 1.0, ``~angularUpdate`` [rad] 0.5 (gmapping's),
       ``~temporalUpdate`` [s] -1 (off); ``~particles`` 1 (only 1 is accepted);
     - matcher: ``~scan_matching`` true, ``~sigma`` [m] 0.05, ``~lstep`` [m] 0.05,
       ``~astep`` [rad] 0.05, ``~iterations`` 5, ``~coarse_levels`` 1, ``~lskip`` 0,
@@ -206,17 +235,23 @@ class SlamGmapping(object):
         self._last_scan_stamp = None
         self._published_version = None
         self._laser = {}               # (frame, n, angle_min, increment) -> (origin, dirs)
-        self._laser_tf = {}            # laser frame -> geometry_msgs/Transform (base -> laser)
-        self._tf_timeout = rospy.Duration.from_sec(cfg['tf_timeout'])
+        self._laser_tf = {}            # laser frame -> (translation, rotation) base -> laser
 
-        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
-        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self._tf_tick = threading.Event()
+        self._tf_next = None            # [s sim] when the next map -> odom is due
+        # tf as a consumer: /tf and /tf_static read raw into a small buffer (tfcache.py)
+        self.tf_cache = TfCache(cache_time=TF_CACHE_TIME)
+        self.tf_subs = [rospy.Subscriber('/tf', rospy.AnyMsg, self._on_tf, False,
+                                         queue_size=100),
+                        rospy.Subscriber('/tf_static', rospy.AnyMsg, self._on_tf, True,
+                                         queue_size=100)]
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()
         self.map_pub = rospy.Publisher('map', OccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
         self.entropy_pub = rospy.Publisher('~entropy', Float64, queue_size=1)
         self.service = rospy.Service('dynamic_map', GetMap, self._on_dynamic_map)
-        self.scan_sub = rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=1,
+        # raw: most scans are not processed, so only their header is ever read
+        self.scan_sub = rospy.Subscriber('scan', rospy.AnyMsg, self._on_scan_raw, queue_size=1,
                                          buff_size=2 ** 20)
         self._tf_thread = None
         if cfg['transform_publish_period'] > 0:
@@ -226,6 +261,14 @@ class SlamGmapping(object):
         rospy.loginfo("slam_gmapping: %s -> %s -> laser, map frame %s; %.3f m cells, scan "
                       "matching %s", cfg['odom_frame'], cfg['base_frame'], cfg['map_frame'],
                       cfg['delta'], "on" if cfg['scan_matching'] else "off")
+
+    def _on_tf(self, msg, static):
+        try:
+            self.tf_cache.insert_message(rawmsg.iter_transforms(msg._buff), static)
+        except rawmsg.RawMessageError as err:
+            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: a malformed %s message "
+                                   "(%s)" % ('/tf_static' if static else '/tf', err))
+        self._tf_due()
 
     # -- tf map -> odom ----------------------------------------------------------------
     def correction(self):
@@ -245,24 +288,37 @@ class SlamGmapping(object):
         return msg
 
     def _publish_loop(self):
+        """tf map -> odom every transform_publish_period [s sim], stamped one period ahead.
+
+        The thread sleeps on an event that the /tf and scan callbacks set once simulated
+        time reaches the next publication (they run anyway), with a wall-clock timeout
+        of one period in case no message arrives; a rospy.Rate on simulated time would
+        wake it on every /clock message instead."""
         period = self.cfg['transform_publish_period']
         delay = rospy.Duration.from_sec(period)
-        rate = rospy.Rate(1.0 / period)
         last = None
         while not rospy.is_shutdown():
+            self._tf_tick.wait(period)
+            self._tf_tick.clear()
             try:
                 now = rospy.Time.now()
-                if last is not None and now < last:
-                    last = None                      # simulated time jumped back
-                if last is None or now > last:       # one transform per stamp (tf2 drops repeats)
-                    self.tf_broadcaster.sendTransform(self._transform_msg(now + delay))
-                    last = now
-                rate.sleep()
-            except rospy.ROSTimeMovedBackwardsException:
-                rate = rospy.Rate(1.0 / period)
-                last = None
             except rospy.ROSInterruptException:
                 break
+            if last is not None and now < last:
+                last = None                      # simulated time jumped back
+            if last is None or (now - last).to_sec() >= period - 1e-9:
+                self.tf_broadcaster.sendTransform(self._transform_msg(now + delay))
+                last = now
+                self._tf_next = now.to_sec() + period
+            elif self._tf_next is None:
+                self._tf_next = last.to_sec() + period
+
+    def _tf_due(self):
+        """Wake the map -> odom thread if its next publication is due (from callbacks)."""
+        due = self._tf_next
+        if due is not None and rospy.get_time() >= due:
+            self._tf_next = None
+            self._tf_tick.set()
 
     # -- map ---------------------------------------------------------------------------
     def _on_dynamic_map(self, _request):
@@ -270,12 +326,12 @@ class SlamGmapping(object):
             msg = self._map_msg
         if msg is None:
             raise rospy.ServiceException("no map yet (no scan processed)")
-        return GetMapResponse(map=msg)
+        return GetMapResponse(map=msg.as_message())
 
     def build_map_msg(self, stamp):
         """nav_msgs/OccupancyGrid of the current grid, stamped ``stamp``."""
         g = self.grid
-        msg = OccupancyGrid()
+        msg = RawOccupancyGrid()
         msg.header.stamp = stamp
         msg.header.frame_id = self.cfg['map_frame']
         info = msg.info
@@ -284,7 +340,7 @@ class SlamGmapping(object):
         info.width, info.height = g.width, g.height
         info.origin.position.x, info.origin.position.y = g.origin_x, g.origin_y
         info.origin.orientation.w = 1.0
-        msg.data = array.array('b', g.occupancy().tobytes())
+        msg.data = g.occupancy().tobytes()
         return msg
 
     def publish_map(self, stamp):
@@ -299,7 +355,7 @@ class SlamGmapping(object):
 
     # -- scans -------------------------------------------------------------------------
     def reset(self, reason):
-        """Clear map, correction and tf buffer (simulated time jumped back)."""
+        """Clear map, correction and tf history (simulated time jumped back)."""
         with self._lock:
             self._correction = (0.0, 0.0, 0.0)
             self._map_msg = None
@@ -308,25 +364,27 @@ class SlamGmapping(object):
             self._published_version = None
             if self.mapper is not None:
                 self.mapper.reset()
-        self.tf_buffer.clear()
+        self.tf_cache.clear()
         rospy.loginfo("slam_gmapping: %s: map cleared, map -> %s back to identity", reason,
                       self.cfg['odom_frame'])
 
     def _geometry(self, scan):
-        frame = scan.header.frame_id
+        """(origin, dirs) of the beams of ``scan`` (rawmsg.LaserScanFields) in the base
+        frame; the laser's tf is looked up once per frame."""
+        frame = scan.frame_id.lstrip("/")
         key = (frame, len(scan.ranges), scan.angle_min, scan.angle_increment)
         if key in self._laser:
             return self._laser[key]
         if frame not in self._laser_tf:
-            tf = self.tf_buffer.lookup_transform(self.cfg['base_frame'], frame, rospy.Time(0),
-                                                 rospy.Duration(max(self.cfg['tf_timeout'], 1.0)))
-            self._laser_tf[frame] = tf.transform
+            self._laser_tf[frame] = self.tf_cache.wait_lookup(
+                self.cfg['base_frame'], frame, None, max(self.cfg['tf_timeout'], 1.0),
+                clock=rospy.get_time, is_shutdown=rospy.is_shutdown)
         geometry = laser_geometry(self._laser_tf[frame], scan.angle_min, scan.angle_increment,
                                   len(scan.ranges))
         self._laser[key] = geometry
-        t = self._laser_tf[frame].translation
+        t = self._laser_tf[frame][0]
         rospy.loginfo("slam_gmapping: laser %s at (%.3f, %.3f, %.3f) in %s, %d beams",
-                      frame, t.x, t.y, t.z, self.cfg['base_frame'], len(scan.ranges))
+                      frame, t[0], t[1], t[2], self.cfg['base_frame'], len(scan.ranges))
         return geometry
 
     def _make_mapper(self, scan):
@@ -335,49 +393,74 @@ class SlamGmapping(object):
         rospy.loginfo("slam_gmapping: maxRange %.2f m, maxUrange %.2f m",
                       self.mapper.max_range, self.mapper.max_urange)
 
-    def _on_scan(self, scan):
-        stamp = scan.header.stamp
+    def odom_pose_at(self, stamp_ns):
+        """(x, y, yaw) of the base in the odometry frame at stamp_ns [ns], waiting up to
+        ~tf_timeout [s sim] for it. Raises tfcache.TfLookupError."""
+        translation, rotation = self.tf_cache.wait_lookup(
+            self.cfg['odom_frame'], self.cfg['base_frame'], stamp_ns, self.cfg['tf_timeout'],
+            clock=rospy.get_time, is_shutdown=rospy.is_shutdown)
+        return translation[0], translation[1], rotation_yaw(rotation)
+
+    def _on_scan_raw(self, msg):
+        try:
+            self.on_scan_bytes(msg._buff)
+        except rawmsg.RawMessageError as err:
+            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: a malformed scan (%s)"
+                                   % err)
+
+    def on_scan_bytes(self, buf):
+        """One serialised sensor_msgs/LaserScan: its header is read, the odometry pose
+        at its stamp looked up; the ranges are read only if the mapper processes it."""
+        secs, nsecs, _, _ = rawmsg.read_header(buf)
+        stamp = rospy.Time(secs, nsecs)
         if self._last_scan_stamp is not None and stamp < self._last_scan_stamp:
             self.reset("simulated time moved backwards (%.3f s -> %.3f s)"
                        % (self._last_scan_stamp.to_sec(), stamp.to_sec()))
         self._last_scan_stamp = stamp
         try:
-            origin, dirs = self._geometry(scan)
-        except ValueError as err:
-            rospy.logerr_throttle(self.warn_period, "slam_gmapping: %s" % err)
-            return
-        except (tf2_ros.TransformException, rospy.ROSInterruptException) as err:
-            if rospy.is_shutdown():
-                return
-            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: no tf %s -> %s yet (%s)"
-                                   % (self.cfg['base_frame'], scan.header.frame_id, err))
-            return
-        try:
-            tf = self.tf_buffer.lookup_transform(self.cfg['odom_frame'], self.cfg['base_frame'],
-                                                 stamp, self._tf_timeout)
-        except (tf2_ros.TransformException, rospy.ROSInterruptException) as err:
+            odom_pose = self.odom_pose_at(secs * 1000000000 + nsecs)
+        except TfLookupError as err:
             if rospy.is_shutdown():
                 return
             rospy.logwarn_throttle(self.warn_period, "slam_gmapping: failed to compute the "
                                    "odometry pose at the scan's stamp %.3f (%s)"
                                    % (stamp.to_sec(), err))
             return
+        scan = None
         if self.mapper is None:
+            scan = rawmsg.read_scan(buf)
             self._make_mapper(scan)
-        t = tf.transform
-        odom_pose = (t.translation.x, t.translation.y, yaw_of(t.rotation))
-        ranges = np.asarray(scan.ranges, dtype=np.float64)
-        update = self.mapper.add_scan(stamp.to_sec(), odom_pose, ranges, scan.range_min,
-                                      scan.range_max, origin, dirs)
-        if update.processed:
-            with self._lock:
-                self._correction = self.mapper.correction
-            match = update.match
-            if match is not None and not match.accepted:
-                rospy.logwarn_throttle(self.warn_period, "slam_gmapping: scan matching failed, "
-                                       "using odometry (%s)" % match.reason)
-            if match is not None and match.accepted and math.isfinite(update.entropy):
-                self.entropy_pub.publish(Float64(update.entropy))
+        t_scan = stamp.to_sec()
+        if self.mapper.due(t_scan, odom_pose):
+            if scan is None:
+                scan = rawmsg.read_scan(buf)
+            self._process(scan, t_scan, odom_pose)
+        self._maybe_publish_map(stamp)
+
+    def _process(self, scan, t_scan, odom_pose):
+        try:
+            origin, dirs = self._geometry(scan)
+        except ValueError as err:
+            rospy.logerr_throttle(self.warn_period, "slam_gmapping: %s" % err)
+            return
+        except TfLookupError as err:
+            if rospy.is_shutdown():
+                return
+            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: no tf %s -> %s yet (%s)"
+                                   % (self.cfg['base_frame'], scan.frame_id, err))
+            return
+        update = self.mapper.process(t_scan, odom_pose, scan.ranges, scan.range_min,
+                                     scan.range_max, origin, dirs)
+        with self._lock:
+            self._correction = self.mapper.correction
+        match = update.match
+        if match is not None and not match.accepted:
+            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: scan matching failed, "
+                                   "using odometry (%s)" % match.reason)
+        if match is not None and match.accepted and math.isfinite(update.entropy):
+            self.entropy_pub.publish(Float64(update.entropy))
+
+    def _maybe_publish_map(self, stamp):
         # a new map every map_update_interval while it changes (also once the robot has
         # stopped, so the last scans reach /map before a map_saver run)
         with self._lock:
