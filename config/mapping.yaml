@@ -58,7 +58,9 @@ search_angular: 0.1  # [rad] widths; grid lstep*2^coarse_levels x astep/2 (225 p
                      #   odometry's stamps lag its pose by up to ~0.4 s when the CPU is busy:
                      #   predictions a few degrees and a decimetre off that a greedy climb
                      #   can miss (0 and 0 = climb from the prediction, as gmapping)
-lskip: 0             # [-] use every (lskip + 1)-th beam in the matcher (gmapping: 0)
+lskip: 1             # [-] use every (lskip + 1)-th beam in the matcher (gmapping: 0): 360 of
+                     #   the 720 end points; bench/map_accuracy's replays score the same map
+                     #   at 0, 1 and 2 (pose error max within a centimetre)
 minimumScore: 0.3    # [0..1] mean per-beam score below which the match is refused and the
                      #   odometry pose used (gmapping's minimumScore is a sum, default 0)
 max_correction_linear: 0.5   # [m] a match this far from the odometry prediction is refused
