@@ -115,8 +115,18 @@ release_distance: 1.0    # [m] the plain APF again once this far from the minimu
                          #     far along the path) with a straight line to the goal free
 path_deviation: 1.0      # [m] the robot this far from the path: replan
 max_replans: 3           # detours on one leg that did not get past, before the escapes
-robot_radius: 0.30       # [m] cells nearer than this to an obstacle are not enterable
-                         #     (the robot's half width is 0.225 m, its bounding circle 0.31 m)
+detour_eta_0: 0.8        # [m] range of influence of the fake obstacles while a path is
+                         #     followed (the path keeps off the walls; with eta_0 = 2 m the
+                         #     summed repulsion of a 1 m gap's sides outweighs k_a and the
+                         #     robot stops in front of it); 0 = eta_0
+detour_speed: 0.5        # [m/s] clamp of the velocity setpoint while a path is followed (the
+                         #     APF's setpoint lags round the path's corners: slower, it cuts
+                         #     them less); 0 = max_setpoint_speed
+robot_radius: 0.50       # [m] cells nearer than this to an obstacle are not enterable: the
+                         #     path uses gaps of 1.0 m and more, those the APF gets through
+                         #     (the robot's half width is 0.225 m, its bounding circle 0.31 m;
+                         #     at 0.30 paths led through the 0.9 m between cylinder 1 and
+                         #     room 1's wall, where the APF stops)
 inflation_margin: 0.30   # [m] beyond robot_radius, a band of cost rising toward obstacles
 margin_cost: 8.0         # [-] extra cost per metre at the band's inner edge (0 at its outer)
 unknown_cost: 1.0        # [-] extra cost per metre through unknown cells (allowed)

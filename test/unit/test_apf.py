@@ -140,3 +140,20 @@ def test_eq35_persistence_and_speed_clamp():
     assert any(fired)
     held = [s for s in steps if np.hypot(*s.f_t) < 0.05 and s.u_t > 0.5]
     assert len(held) > 50                  # it only fired once the condition had held 0.5 s
+
+
+def test_step_overrides_the_range_of_influence_and_the_speed_clamp_for_one_cycle():
+    wall = np.array([[1.0, y] for y in np.linspace(-1.0, 1.0, 41)])   # 1 m ahead
+    planner = ApfPlanner(ApfGains(max_speed=1.0))
+    planner.reset((0.0, 0.0))
+    full = planner.step((0.0, 0.0), (0.0, 0.0), (5.0, 0.0), wall)
+    assert full.obstacles == 41 and full.f_r[0] < 0.0
+    planner.reset((0.0, 0.0))
+    near = planner.step((0.0, 0.0), (0.0, 0.0), (5.0, 0.0), wall, eta_0=0.8)
+    assert near.obstacles == 0 and not near.f_r.any()       # nothing within 0.8 m
+    planner.reset((0.0, 0.0))
+    planner.sp_v = np.array([0.9, 0.0])
+    slow = planner.step((0.0, 0.0), (0.9, 0.0), (5.0, 0.0), [], max_speed=0.5)
+    assert math.hypot(*slow.sp_v) == pytest.approx(0.5)
+    again = planner.step((0.0, 0.0), (0.5, 0.0), (5.0, 0.0), [])   # the gains' clamp again
+    assert 0.5 < math.hypot(*again.sp_v) <= 1.0 + 1e-9

@@ -420,7 +420,8 @@ def test_planner_user_error_aborts_and_is_raised_for_the_one_line_exit(monkeypat
 
 
 def raster(geometry, x0, y0, width, height, res=0.05):
-    """An occupancy grid of the geometry's segments (what a perfect mapper would give)."""
+    """An occupancy grid of the geometry's segments and circles' outlines (what a
+    perfect mapper would give)."""
     from apf_explorer.navigation.global_planner import GridMap
     h, w = int(round(height / res)), int(round(width / res))
     ys, xs = np.mgrid[0:h, 0:w]
@@ -429,6 +430,8 @@ def raster(geometry, x0, y0, width, height, res=0.05):
     for p, e in zip(geometry.p, geometry.e):
         t = np.clip(((cx - p[0]) * e[0] + (cy - p[1]) * e[1]) / float(e @ e), 0.0, 1.0)
         occ |= np.hypot(cx - p[0] - t * e[0], cy - p[1] - t * e[1]) <= res * 0.75
+    for c, r in zip(geometry.c, geometry.r):
+        occ |= np.abs(np.hypot(cx - c[0], cy - c[1]) - r) <= res * 0.75
     return GridMap(np.where(occ, 100, 0).astype(np.int8), res, (x0, y0, 0.0))
 
 
@@ -465,6 +468,32 @@ def test_global_fallback_plans_round_the_u_and_reaches_the_goal_without_escapes(
     assert mission.plans and all(p[1] == 'ok' for p in mission.plans)
     r = mission.result()
     assert r['escapes']['global'] == len(mission.minima) and r['escapes']['bracket'] == 0
+
+
+@pytest.mark.parametrize('variant', ['base_room1_mid_U', 'base_room1_mid_L'])
+def test_generated_first_leg_trap_is_passed_on_the_map_without_contact(tmp_path, variant):
+    """The cramped first leg (the trap between the spawn and cylinder 1, its gaps
+    0.9-1.2 m): the fallback's path keeps to the gaps the APF gets through, the APF
+    follows it, the mission finds 582 in room 1 and comes home past the trap again."""
+    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.worlds import generator as gen
+    cfg = gen.load_config()
+    index = [v.name for v in gen.trap_variants(cfg)].index(variant)
+    gw = gen.trap_world(100 + index, cfg, variant=index)
+    path = str(tmp_path / 'trap.world')
+    gen.save(gw, path)
+    geometry = Geometry.from_world(path)
+    trap = gw.metadata['trap']
+    mission, controller = fallback_mission(trap['marker_id'], ROOMS)
+    mission.set_map(raster(geometry, -12.0, -12.0, 24.0, 24.0))
+    res = run_mission(mission, controller, geometry, t_max=300.0)
+    assert mission.outcome == 'found' and mission.found_in_room == 'room1'
+    poses = np.array(res['poses'])
+    track = mc.Track(0.1 * np.arange(1, len(poses) + 1), poses[:, 0], poses[:, 1])
+    timing = mc.trap_timing(trap, track, mission.result()['minima'])
+    assert timing['escape_s'] is not None and timing['escape_s'] < 60.0   # issue 14
+    assert all(m.escape == 'global' for m in mission.minima), mission.minima
+    assert res['min_clearance'] > 0.2
 
 
 def test_without_a_map_the_fallback_uses_the_reports_escapes():

@@ -170,30 +170,36 @@ class ApfPlanner:
         self.since_reset = 0.0
         self._lm_time = 0.0
 
-    def fields(self, position, goal, obstacles):
-        """Attractive + repulsive fields at ``position`` (no state change)."""
+    def fields(self, position, goal, obstacles, eta_0=None):
+        """Attractive + repulsive fields at ``position`` (no state change); ``eta_0``
+        overrides the gains' range of influence [m] (None: the gains')."""
         g = self.gains
         f_a, u_a = attractive(position, goal, g.k_a, g.switch_radius)
-        f_r, u_r, p, nearest = repulsive(position, obstacles, g.k_r, g.eta_0, g.gamma)
+        f_r, u_r, p, nearest = repulsive(position, obstacles, g.k_r,
+                                         g.eta_0 if eta_0 is None else eta_0, g.gamma)
         return f_a, u_a, f_r, u_r, p, nearest
 
-    def step(self, position, velocity, goal, obstacles, dt=None):
+    def step(self, position, velocity, goal, obstacles, dt=None, eta_0=None, max_speed=None):
         """One cycle: fields at the robot's ``position`` with its world ``velocity``.
 
-        ``dt`` defaults to the nominal sample time. Returns an :class:`ApfStep`.
+        ``dt`` defaults to the nominal sample time; ``eta_0`` [m] and ``max_speed`` [m/s]
+        override the gains' range of influence and setpoint speed clamp for this cycle
+        (the mission's global fallback: the planned path keeps away from obstacles, the
+        APF only repels what comes near). Returns an :class:`ApfStep`.
         """
         g = self.gains
         dt = g.dt if dt is None else dt
-        f_a, u_a, f_r, u_r, p, nearest = self.fields(position, goal, obstacles)
+        f_a, u_a, f_r, u_r, p, nearest = self.fields(position, goal, obstacles, eta_0)
         f_t = f_a + f_r                                           # (31)
         u_t = u_a + u_r                                           # (30)
         accel = f_t - g.k_d * np.asarray(velocity, dtype=float)  # (34)
         old_v = self.sp_v
         new_v = old_v + accel * dt                                # (32)
-        if g.max_speed > 0.0:
+        clamp = g.max_speed if max_speed is None else max_speed
+        if clamp > 0.0:
             speed = math.hypot(new_v[0], new_v[1])
-            if speed > g.max_speed:
-                new_v = new_v * (g.max_speed / speed)
+            if speed > clamp:
+                new_v = new_v * (clamp / speed)
         self.sp_q = self.sp_q + old_v * dt                        # (33)
         self.sp_v = new_v
         self.since_reset += dt

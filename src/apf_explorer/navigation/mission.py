@@ -54,7 +54,10 @@ attractive goal, the path point ``lookahead`` ahead of the robot; the APF still 
 from every lidar return. It replans when a new map arrives and when the robot is more
 than ``path_deviation`` off the path, and hands back to the plain APF (toward the real
 goal) once the robot is ``release_distance`` past the minimum with a straight line to
-the goal free on the map; a minimum met twice is followed to the goal. Without a map or
+the goal free on the map; a minimum met twice is followed to the goal. While a path is
+followed the APF repels only from returns nearer than ``detour_eta_0`` and its setpoint
+speed is clamped to ``detour_speed`` (the path already keeps off obstacles; the full
+range of influence would stop the robot in front of the gaps the path leads through). Without a map or
 a path, or after ``max_replans`` detours that did not get past, the escapes above run.
 """
 import math
@@ -259,6 +262,8 @@ class MissionConfig:
     release_distance: float = 1.0     # [m] plain APF again this far past the minimum ...
     path_deviation: float = 1.0       # [m] farther than this from the path: replan
     max_replans: int = 3              # failed detours on one leg before the escapes
+    detour_eta_0: float = 0.0         # [m] APF range of influence on a detour; 0 = the APF's
+    detour_speed: float = 0.0         # [m/s] APF setpoint speed clamp on a detour; 0 = the APF's
     max_time: float = 900.0           # [s] simulated; beyond it the mission aborts
     marker_max_id: int = ARUCO_ORIGINAL_MAX_ID
 
@@ -664,7 +669,11 @@ class Mission:
         obstacles = (obs.scan.sector_points(self.planner.gains.sector)
                      if obs.scan is not None else np.zeros((0, 2)))
         target = act.goal if act.detour is None else self._follow(act, obs, pos)
-        step = self.planner.step(pos, obs.velocity, target, obstacles, obs.dt)
+        eta_0 = clamp = None
+        if act.detour is not None:
+            eta_0 = cfg.detour_eta_0 if cfg.detour_eta_0 > 0.0 else None
+            clamp = cfg.detour_speed if cfg.detour_speed > 0.0 else None
+        step = self.planner.step(pos, obs.velocity, target, obstacles, obs.dt, eta_0, clamp)
         self.last_step = step
         progress = dist if act.detour is None else act.detour.remaining()
         if progress < act.best - cfg.stall_progress:
