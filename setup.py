@@ -17,4 +17,7 @@ setup(**generate_distutils_setup(
         'apf_explorer.worlds',
     ],
     package_dir={'': 'src'},
+    # the global planner compiles its A* kernel from this source at run time
+    # (navigation/global_planner.py: KERNEL_SOURCE, next to the module)
+    package_data={'apf_explorer.navigation': ['astar_kernel.c']},
 ))

@@ -112,12 +112,13 @@ class RunSpec:
     variant: Optional[int] = None   # trap runs: index into generator.trap_variants
 
 
-def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0):
+def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0, variant=None):
     """The runs of one benchmark: ``n`` random worlds (ids drawn among ``ids``, the absent
     id with probability ``absent_probability``), then ``traps`` trap worlds, cycling
     through the ``variants`` trap variants (generator.trap_variants: every leg, mid-leg
     and at a door, U and L) from a random one, so that a run of ``variants`` traps or
-    more meets each; 0 variants: the configured default U."""
+    more meets each; 0 variants: the configured default U; ``variant`` (an index): every
+    trap run of that variant."""
     if cfg.absent_id in ids:
         raise UserError("bench.absent_id=%d is a marker of the world (%s): choose another"
                         % (cfg.absent_id, ", ".join(map(str, ids))))
@@ -134,8 +135,8 @@ def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0):
     first = int(np.random.default_rng([int(seed), 14]).integers(0, variants)) if variants else 0
     for i in range(traps):
         world_seed, noise_seed = (int(v) for v in rng.integers(0, SEED_RANGE, size=2))
-        runs.append(RunSpec("trap_%02d" % (i + 1), "trap", world_seed, noise_seed, None,
-                            (first + i) % variants if variants else None))
+        which = variant if variant is not None else (first + i) % variants if variants else None
+        runs.append(RunSpec("trap_%02d" % (i + 1), "trap", world_seed, noise_seed, None, which))
     return runs
 
 
@@ -505,6 +506,10 @@ def parse_args(argv):
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--trap", type=int, default=DEFAULT_TRAPS, metavar="N",
                    help="number of trap worlds (default %(default)s)")
+    p.add_argument("--variant", type=int, metavar="I",
+                   help="every trap run of trap variant I (see --list-variants)")
+    p.add_argument("--list-variants", action="store_true",
+                   help="print the trap variants' indices and names, and exit")
     p.add_argument("--out", metavar="DIR",
                    help="folder for the runs (default runs/montecarlo-<date-time>)")
     p.add_argument("--keep-all", action="store_true",
@@ -514,6 +519,8 @@ def parse_args(argv):
     p.add_argument("--results", default=RESULTS_DIR, metavar="DIR",
                    help="where montecarlo.json/.md go (default bench/results)")
     args = p.parse_args(argv)
+    if args.list_variants:
+        return args
     if args.n < 0 or args.trap < 0 or args.n + args.trap == 0:
         p.error("expected N >= 0 and --trap >= 0, not both 0 (got %d and %d)"
                 % (args.n, args.trap))
@@ -525,12 +532,19 @@ def main(argv=None):
     from apf_explorer.worlds import generator
     args = parse_args(sys.argv[1:] if argv is None else argv)
     gen_cfg = generator.load_config(args.config)
+    variants = generator.trap_variants(gen_cfg)
+    if args.list_variants:
+        for i, v in enumerate(variants):
+            print("%2d %s" % (i, v.name))
+        return 0
+    if args.variant is not None and not 0 <= args.variant < len(variants):
+        raise UserError("--variant %d: expected 0..%d (--list-variants)"
+                        % (args.variant, len(variants) - 1))
     cfg = load_bench_config(args.config)
     base = generator.analyse(generator.sdf.load_world(gen_cfg.path(gen_cfg.base_world)),
                              gen_cfg)
     ids = [m.id for m in base.markers]
-    runs = plan_runs(args.n, args.trap, args.seed, ids, cfg,
-                     len(generator.trap_variants(gen_cfg)))
+    runs = plan_runs(args.n, args.trap, args.seed, ids, cfg, len(variants), args.variant)
     out_dir = os.path.abspath(args.out or os.path.join(
         PKG_DIR, "runs", "montecarlo-" + time.strftime("%Y%m%d-%H%M%S")))
     os.makedirs(out_dir, exist_ok=True)
