@@ -16,13 +16,18 @@ transform_timeout: 0.1     # [s] simulated; wait this long for the tf at the ima
 marker_lifetime: 0.5       # [s] lifetime of the ~markers rviz markers (0 = forever)
 warn_period: 5.0           # [s] throttle period of repeated warnings
 stats_period: 60.0         # [s] simulated; period of the latency / CPU log line (0 = at exit only)
+opencv_threads: 1          # [-] threads of OpenCV's parallel loops (cv2.setNumThreads; 0 = one
+                           # per core): one detection pass has little to split, and waking a
+                           # pool for it costs more CPU than it saves
 
 # -- detector (cv2.aruco.DetectorParameters) -------------------------------------------------
-# OpenCV 4.10's defaults except the three marked "tuned", chosen with bench/aruco_range on
+# OpenCV 4.10's defaults except the four marked "tuned", chosen with bench/aruco_range on
 # the simulator's camera (640 x 480, hfov 1.047 rad: fx = 554 px, so a 0.09 m marker is
 # 50 / d[m] px wide: 7 cells of 2.0 px at 3.5 m). The range is limited by how the cells
 # fall on the pixel grid, not by these settings: window sizes, threshold constant,
 # polygon accuracy, Otsu deviation and corner distance made no difference there.
+# The detector's cost is one adaptive threshold + contour search per window size, so
+# the fewest windows that keep the range are used.
 corner_refinement: SUBPIX            # tuned (OpenCV: NONE): NONE | SUBPIX | CONTOUR | APRILTAG;
                                      # ids are the same, SUBPIX halves the distance error
                                      # (<= 4.3 % up to 3.5 m against 8 % unrefined)
@@ -31,9 +36,14 @@ corner_refinement_win_size: 5        # [px] half window of the sub-pixel search 
 corner_refinement_max_iterations: 30 # [-]
 corner_refinement_min_accuracy: 0.1  # [px] stop when a corner moves less than this
 adaptive_thresh_win_size_min: 3      # [px] smallest adaptive-threshold window (made odd)
-adaptive_thresh_win_size_max: 23     # [px] largest window (33 in steps of 5: same range,
-                                     # twice the CPU)
-adaptive_thresh_win_size_step: 10    # [px] step between windows (3, 13, 23)
+adaptive_thresh_win_size_max: 3      # tuned (OpenCV: 23) [px] largest window: one pass
+                                     # (window 3) reads the same ranges at every angle as
+                                     # the three passes 3, 13, 23 did, with no false
+                                     # detection (bench/aruco_range), and costs one
+                                     # threshold and contour search per frame, not three;
+                                     # a 3 px window marks the dark side of every edge,
+                                     # so a marker's outline is found at any size
+adaptive_thresh_win_size_step: 10    # [px] step between windows (min, min + step, .. max)
 adaptive_thresh_constant: 7.0        # [grey levels] subtracted from the local mean
 min_marker_perimeter_rate: 0.08      # tuned (OpenCV: 0.03) [-] x the larger image side:
                                      # candidates under 51 px of perimeter (12.8 px side,

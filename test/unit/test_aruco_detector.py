@@ -313,3 +313,46 @@ def test_bench_view_pose_and_ranges():
     assert sweep.reliable_range(9) == 0.75 and sweep.farthest_read(9) == 1.25
     assert R.Sweep(8, 0.0, results[2:3], "test").reliable_range(9) is None
     assert R.summary_ms([0.001, 0.003])["mean"] == pytest.approx(2.0)
+
+
+# -- cost settings --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("marker_id", [8, 26, 582])
+@pytest.mark.parametrize("distance", [0.4, 1.5, 3.5])
+def test_one_threshold_pass_reads_large_and_small_markers(detector, marker_id, distance):
+    """The shipped settings threshold once (window 3 px): the marker's outline is found
+    from close up (large uniform cells) to 3.5 m (2 px cells, bench/aruco_range's head-on
+    range)."""
+    p = detector.parameters
+    assert p.adaptiveThreshWinSizeMin == p.adaptiveThreshWinSizeMax == 3
+    img, tvec = render(marker_id, distance, seed=marker_id)
+    found = detector.detect(img, INTRINSICS)
+    assert [d.id for d in found] == [marker_id]
+    assert np.linalg.norm(found[0].tvec) == pytest.approx(np.linalg.norm(tvec),
+                                                          rel=POSE_TOLERANCE)
+
+
+def test_opencv_threads():
+    before = cv2.getNumThreads()
+    try:
+        assert D.set_opencv_threads(1) == 1 == cv2.getNumThreads()
+        assert D.set_opencv_threads(0) >= 1          # OpenCV's default: one per core
+        with pytest.raises(D.DetectorConfigError, match="opencv_threads"):
+            D.set_opencv_threads(-1)
+    finally:
+        cv2.setNumThreads(before)
+
+
+def test_node_parameters_default_to_the_yaml_and_refuse_bad_threads():
+    """The node's ~param defaults (code) and config/aruco.yaml say the same; a negative
+    ~opencv_threads stops the node with a line naming it."""
+    from apf_explorer import params
+    from apf_explorer.vision.node import read_params
+    with open(CONFIG) as f:
+        cfg = yaml.safe_load(f)
+    from_yaml = read_params(lambda name, default: cfg.get(name.lstrip("~"), default))
+    from_code = read_params(lambda name, default: default)
+    assert from_yaml == from_code
+    assert from_code[0]["opencv_threads"] == 1
+    with pytest.raises(params.ParamError, match="opencv_threads"):
+        read_params(lambda name, default: -1 if name == "~opencv_threads" else default)

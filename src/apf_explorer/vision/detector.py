@@ -40,16 +40,17 @@ CORNER_REFINEMENTS = {
 
 # Detector parameters: name (the ROS ~param and the keyword of MarkerDetector), OpenCV
 # DetectorParameters attribute, kind, default, minimum, maximum. The defaults are OpenCV
-# 4.10's except three tuned with bench/aruco_range on the simulator's 640 x 480 camera
+# 4.10's except four tuned with bench/aruco_range on the simulator's 640 x 480 camera
 # (config/aruco.yaml gives the reasons): corner_refinement SUBPIX (OpenCV: NONE),
-# min_marker_perimeter_rate 0.08 (0.03), perspective_remove_pixel_per_cell 8 (4).
+# min_marker_perimeter_rate 0.08 (0.03), perspective_remove_pixel_per_cell 8 (4) and
+# adaptive_thresh_win_size_max 3 (23: one threshold pass instead of three).
 DETECTOR_PARAMS = (
     ("corner_refinement", "cornerRefinementMethod", str, "SUBPIX", None, None),
     ("corner_refinement_win_size", "cornerRefinementWinSize", int, 5, 1, 50),
     ("corner_refinement_max_iterations", "cornerRefinementMaxIterations", int, 30, 1, 1000),
     ("corner_refinement_min_accuracy", "cornerRefinementMinAccuracy", float, 0.1, 1e-6, 10.0),
     ("adaptive_thresh_win_size_min", "adaptiveThreshWinSizeMin", int, 3, 3, 255),
-    ("adaptive_thresh_win_size_max", "adaptiveThreshWinSizeMax", int, 23, 3, 255),
+    ("adaptive_thresh_win_size_max", "adaptiveThreshWinSizeMax", int, 3, 3, 255),
     ("adaptive_thresh_win_size_step", "adaptiveThreshWinSizeStep", int, 10, 1, 255),
     ("adaptive_thresh_constant", "adaptiveThreshConstant", float, 7.0, -255.0, 255.0),
     ("min_marker_perimeter_rate", "minMarkerPerimeterRate", float, 0.08, 1e-3, 4.0),
@@ -116,6 +117,17 @@ def detector_parameters(**settings):
             value = int(CORNER_REFINEMENTS[value])
         setattr(params, attr, value)
     return params
+
+
+def set_opencv_threads(threads):
+    """Threads of OpenCV's parallel loops in this process (cv2.setNumThreads), for the
+    detector and the colour conversion; 0 = OpenCV's default (one per core)."""
+    threads = int(threads)
+    if threads < 0:
+        raise DetectorConfigError("opencv_threads=%d: expected >= 0 (0 = OpenCV's default)"
+                                  % threads)
+    cv2.setNumThreads(threads if threads > 0 else -1)
+    return cv2.getNumThreads()
 
 
 # -- camera intrinsics ------------------------------------------------------------------

@@ -39,11 +39,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
+from apf_explorer.simrate import synchronous_publisher
 from apf_explorer.vision.detector import (CORNER_REFINEMENTS, DEFAULT_DICTIONARY,
                                           DETECTOR_PARAMS, DetectorConfigError, ImageError,
                                           Intrinsics, MarkerDetector, UnsupportedEncoding,
                                           compose, decode_image, dictionary_names,
-                                          encode_image)
+                                          encode_image, set_opencv_threads)
 
 PROG = 'aruco_marker_publisher'
 
@@ -76,6 +77,8 @@ def read_params(get_param):
                                           minimum=0.0)
     p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
     p['stats_period'] = params.checked(get_param, '~stats_period', 60.0, float, minimum=0.0)
+    p['opencv_threads'] = params.checked(get_param, '~opencv_threads', 1, int, minimum=0,
+                                         maximum=64)
     det = {}
     for name, _, kind, default, lo, hi in DETECTOR_PARAMS:
         if name == 'corner_refinement':
@@ -142,11 +145,14 @@ class ArucoMarkerPublisher(object):
       waiting for camera_info, simulated otherwise).
     - ``~stats_period`` [s] 60.0: simulated period of the latency / CPU summary line in the
       log (0 = only at shutdown).
+    - ``~opencv_threads`` 1: threads of OpenCV's parallel loops in this process
+      (cv2.setNumThreads; 0 = OpenCV's default, one per core). One detection pass has
+      little to split, and waking a thread pool for it costs CPU.
     - detector settings (apf_explorer.vision.detector.DETECTOR_PARAMS):
       ``~corner_refinement`` 'SUBPIX' (NONE | SUBPIX | CONTOUR | APRILTAG),
       ``~corner_refinement_win_size`` 5 [px], ``~corner_refinement_max_iterations`` 30,
       ``~corner_refinement_min_accuracy`` 0.1 [px], ``~adaptive_thresh_win_size_min`` 3,
-      ``~adaptive_thresh_win_size_max`` 23, ``~adaptive_thresh_win_size_step`` 10 [px],
+      ``~adaptive_thresh_win_size_max`` 3, ``~adaptive_thresh_win_size_step`` 10 [px],
       ``~adaptive_thresh_constant`` 7 [grey levels], ``~min_marker_perimeter_rate`` 0.08,
       ``~max_marker_perimeter_rate`` 4.0 [x the larger image side],
       ``~polygonal_approx_accuracy_rate`` 0.03, ``~min_corner_distance_rate`` 0.05,
@@ -180,8 +186,10 @@ class ArucoMarkerPublisher(object):
         self._stats_total = Stats()
         self._stats_next = None
 
-        self.pub_list = rospy.Publisher('~markers_list', UInt32MultiArray, queue_size=10)
-        self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=10)
+        set_opencv_threads(cfg['opencv_threads'])
+        # small messages, once a frame: written from the image callback, no queue thread
+        self.pub_list = synchronous_publisher('~markers_list', UInt32MultiArray)
+        self.pub_markers = synchronous_publisher('~markers', MarkerArray)
         self.pub_result = rospy.Publisher('~result', Image, queue_size=1)
         self.pub_debug = rospy.Publisher('~debug', Image, queue_size=1)
         self._tf_buffer = None
