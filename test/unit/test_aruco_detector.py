@@ -356,3 +356,37 @@ def test_node_parameters_default_to_the_yaml_and_refuse_bad_threads():
     assert from_code[0]["opencv_threads"] == 1
     with pytest.raises(params.ParamError, match="opencv_threads"):
         read_params(lambda name, default: -1 if name == "~opencv_threads" else default)
+
+
+def test_node_converts_a_repeated_camera_info_once(monkeypatch):
+    """The camera sends the same camera_info with every frame: the node converts it once,
+    and again only when it changes; a refused one is not remembered as converted."""
+    import threading
+    import types
+    from apf_explorer.vision import node as N
+    calls = []
+    real = N.Intrinsics.from_camera_info
+
+    def counting(*args):
+        calls.append(args)
+        return real(*args)
+    monkeypatch.setattr(N.Intrinsics, "from_camera_info", counting)
+    monkeypatch.setattr(N.rospy, "loginfo", lambda *a, **k: None)
+    monkeypatch.setattr(N.rospy, "logwarn_throttle", lambda *a, **k: None)
+    pub = types.SimpleNamespace(cfg={"image_is_rectified": True}, warn_period=5.0,
+                                _info_key=None, _info_lock=threading.Lock(),
+                                _intrinsics=None, _info_error=None, _info_topic="camera_info")
+
+    def info(fx):
+        k = [fx, 0.0, 319.5, 0.0, fx, 239.5, 0.0, 0.0, 1.0]
+        return types.SimpleNamespace(width=WIDTH, height=HEIGHT, K=tuple(k), D=(0.0,) * 5,
+                                     P=tuple(k[:3] + [0.0] + k[3:6] + [0.0] + k[6:] + [0.0]))
+    for _ in range(3):
+        N.ArucoMarkerPublisher._on_info(pub, info(FX))
+    assert len(calls) == 1 and pub._intrinsics.camera_matrix[0, 0] == pytest.approx(FX)
+    N.ArucoMarkerPublisher._on_info(pub, info(2 * FX))
+    assert len(calls) == 2 and pub._intrinsics.camera_matrix[0, 0] == pytest.approx(2 * FX)
+    for _ in range(2):
+        N.ArucoMarkerPublisher._on_info(pub, info(0.0))    # uncalibrated: refused each time
+    assert len(calls) == 4 and pub._info_error
+    assert pub._intrinsics.camera_matrix[0, 0] == pytest.approx(2 * FX)

@@ -179,6 +179,7 @@ class ArucoMarkerPublisher(object):
         self.warn_period = cfg['warn_period']
         self._intrinsics = None
         self._info_error = None
+        self._info_key = None          # the fields of the last camera_info accepted
         self._info_lock = threading.Lock()
         self._last_stamp = None
         self._skipped_no_info = 0
@@ -228,6 +229,10 @@ class ArucoMarkerPublisher(object):
                           " (last one refused: %s)" % error if error else "", skipped)
 
     def _on_info(self, msg):
+        # the camera repeats the same camera_info with every frame: convert only a new one
+        key = (msg.width, msg.height, tuple(msg.K), tuple(msg.D), tuple(msg.P))
+        if key == self._info_key:
+            return
         try:
             intrinsics = Intrinsics.from_camera_info(msg.K, msg.D, msg.P, msg.width, msg.height,
                                                      self.cfg['image_is_rectified'])
@@ -237,6 +242,7 @@ class ArucoMarkerPublisher(object):
             rospy.logwarn_throttle(self.warn_period, "%s: ignoring camera_info on %s: %s"
                                    % (PROG, self._info_topic, err))
             return
+        self._info_key = key
         with self._info_lock:
             first = self._intrinsics is None
             self._intrinsics = intrinsics
