@@ -12,9 +12,13 @@
   <arg name="use_sim_time" default="true"
        doc="run on simulated time (/clock from the simulator)"/>
 
+  <arg name="clock_topic" default="/sim/fine_clock"
+       doc="the topic the node takes simulated time from: the simulator's /sim/fine_clock (200 Hz; its /clock runs at the 100 Hz most nodes need), or /clock with another time source (rosbag play --clock, another simulator)"/>
+
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
   <node pkg="apf_explorer" type="odometry" name="odometry" output="screen">
+    <remap from="/clock" to="$(arg clock_topic)"/>
     <rosparam command="load" file="$(find apf_explorer)/config/odometry.yaml"/>
     <param name="yaw_source" value="imu" if="$(eval odometry == 'imu')"/>
     <param name="yaw_source" value="encoders" if="$(eval odometry == 'passive')"/>

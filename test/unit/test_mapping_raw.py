@@ -18,10 +18,11 @@ from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
-from apf_explorer.mapping import node, rawmsg
+from apf_explorer import rawmsg
+from apf_explorer.mapping import node
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
 from apf_explorer.mapping.matcher import Mapper
-from apf_explorer.mapping.tfcache import (ConnectivityError, ExtrapolationError, TfCache,
+from apf_explorer.tfcache import (ConnectivityError, ExtrapolationError, TfCache,
                                           TfLookupError, yaw_of)
 
 

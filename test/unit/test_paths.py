@@ -24,3 +24,45 @@ def test_cap_halves_density():
         acc.add(i, (i * 0.1, 0.0, 0.0), yaw_q(0.0))
     assert len(acc.poses) <= 100
     assert acc.poses[0][1] == 0.0
+
+
+class _FakePub:
+    def __init__(self):
+        self.connections = 0
+
+    def get_num_connections(self):
+        return self.connections
+
+
+class _FakeSub:
+    def __init__(self, topic, *args, **kwargs):
+        self.topic, self.registered = topic, True
+
+    def unregister(self):
+        self.registered = False
+
+
+def test_path_publisher_follows_its_inputs_only_while_a_path_has_a_subscriber():
+    import threading
+    import types
+    from apf_explorer.viz.paths import PathAccumulator, PathPublisher
+    node = PathPublisher.__new__(PathPublisher)
+    node.rospy = types.SimpleNamespace(Subscriber=_FakeSub, AnyMsg=object)
+    node._lock = threading.Lock()
+    node._topics = {"odom": "odom", "ground_truth": "ground_truth/odom"}
+    node._subs = {}
+    node.paths = {n: [PathAccumulator(), _FakePub(), None] for n in node._topics}
+    node.sync_subscriptions()
+    assert node._subs == {}                          # nobody watches: nothing read
+    node.paths["ground_truth"][1].connections = 1
+    node.sync_subscriptions()
+    assert list(node._subs) == ["ground_truth"]
+    sub = node._subs["ground_truth"]
+    assert sub.topic == "ground_truth/odom" and sub.registered
+    node.paths["ground_truth"][0].add(0.0, (0, 0, 0), (0, 0, 0, 1))
+    node.sync_subscriptions()                        # still watched: same subscriber
+    assert node._subs["ground_truth"] is sub
+    node.paths["ground_truth"][1].connections = 0
+    node.sync_subscriptions()
+    assert node._subs == {} and not sub.registered
+    assert node.paths["ground_truth"][0].poses == []  # the path starts anew next time

@@ -44,9 +44,9 @@ from std_msgs.msg import Float64
 from apf_explorer import params
 from apf_explorer.errors import run_main
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
-from apf_explorer.mapping import rawmsg
+from apf_explorer import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
-from apf_explorer.mapping.tfcache import TfCache, TfLookupError, yaw_of as rotation_yaw
+from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError, yaw_of as rotation_yaw
 
 PROG = 'slam_gmapping'
 PLANAR_TOLERANCE = 0.001    # |laser z . base z| must be 1 within this (as slam_gmapping)
@@ -241,10 +241,8 @@ class SlamGmapping(object):
         self._tf_next = None            # [s sim] when the next map -> odom is due
         # tf as a consumer: /tf and /tf_static read raw into a small buffer (tfcache.py)
         self.tf_cache = TfCache(cache_time=TF_CACHE_TIME)
-        self.tf_subs = [rospy.Subscriber('/tf', rospy.AnyMsg, self._on_tf, False,
-                                         queue_size=100),
-                        rospy.Subscriber('/tf_static', rospy.AnyMsg, self._on_tf, True,
-                                         queue_size=100)]
+        self.tf_listener = RawTfListener(self.tf_cache, 'slam_gmapping', self._tf_due,
+                                         self.warn_period)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()
         self.map_pub = rospy.Publisher('map', OccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
@@ -261,14 +259,6 @@ class SlamGmapping(object):
         rospy.loginfo("slam_gmapping: %s -> %s -> laser, map frame %s; %.3f m cells, scan "
                       "matching %s", cfg['odom_frame'], cfg['base_frame'], cfg['map_frame'],
                       cfg['delta'], "on" if cfg['scan_matching'] else "off")
-
-    def _on_tf(self, msg, static):
-        try:
-            self.tf_cache.insert_message(rawmsg.iter_transforms(msg._buff), static)
-        except rawmsg.RawMessageError as err:
-            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: a malformed %s message "
-                                   "(%s)" % ('/tf_static' if static else '/tf', err))
-        self._tf_due()
 
     # -- tf map -> odom ----------------------------------------------------------------
     def correction(self):

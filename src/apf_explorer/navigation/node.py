@@ -56,7 +56,6 @@ import time
 import numpy as np
 
 import rospy
-import tf2_ros
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import LaserScan
@@ -73,6 +72,7 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              parse_rooms)
 from apf_explorer.navigation.safety import InputWatch, control_cycle
 from apf_explorer.simrate import synchronous_publisher
+from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.transforms import quaternion_yaw
 # global fallback on /map (issue 14)
 from nav_msgs.msg import OccupancyGrid
@@ -291,8 +291,10 @@ class NavigationNode(object):
         self._viz_count = 0
         self._wall_start = None
 
-        self._tf_buffer = tf2_ros.Buffer()
-        self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
+        # tf (the laser's pose once, map -> odom with each /map) from /tf and /tf_static
+        # read raw (apf_explorer.tfcache), not tf2_ros's listener deserialising all of /tf
+        self._tf = TfCache(cache_time=10.0)
+        self._tf_listener = RawTfListener(self._tf, 'navigation', warn_period=self.warn_period)
         # The 100 Hz topics are sent from the threads that make them (queue_size None):
         # rospy's queued publisher hands every message to a thread per subscriber, a
         # thread switch that costs more CPU than the send (simrate.synchronous_publisher).
@@ -358,18 +360,17 @@ class NavigationNode(object):
         """The latest /map to the mission, placed in the odometry frame with tf (the
         cells stay the message's own numpy array: numpy_msg deserialises with frombuffer)."""
         try:
-            tf = self._tf_buffer.lookup_transform(self.cfg['odom_frame'], msg.header.frame_id,
-                                                  rospy.Time(0))
-        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
-                tf2_ros.ExtrapolationException) as err:
+            (tx, ty, _), rotation = self._tf.lookup(self.cfg['odom_frame'].lstrip('/'),
+                                                    msg.header.frame_id.lstrip('/'))
+        except TfLookupError as err:
             rospy.logwarn_throttle(self.warn_period, "navigation: /map not used: no tf %s <- "
                                    "%s: %s" % (self.cfg['odom_frame'], msg.header.frame_id, err))
             return
-        t, o = tf.transform.translation, msg.info.origin
-        yaw_t, yaw_o = _yaw(tf.transform.rotation), _yaw(o.orientation)
+        o = msg.info.origin
+        yaw_t, yaw_o = quaternion_yaw(rotation), _yaw(o.orientation)
         c, s = math.cos(yaw_t), math.sin(yaw_t)
-        origin = (t.x + c * o.position.x - s * o.position.y,
-                  t.y + s * o.position.x + c * o.position.y, yaw_t + yaw_o)
+        origin = (tx + c * o.position.x - s * o.position.y,
+                  ty + s * o.position.x + c * o.position.y, yaw_t + yaw_o)
         try:
             grid = GridMap.from_flat(msg.data, msg.info.width, msg.info.height,
                                      msg.info.resolution, origin, msg.header.stamp.to_sec())
@@ -404,14 +405,13 @@ class NavigationNode(object):
 
     def _lookup_laser(self, frame):
         try:
-            tf = self._tf_buffer.lookup_transform(self.cfg['base_frame'], frame, rospy.Time(0),
-                                                  rospy.Duration(self.cfg['tf_timeout']))
-        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
-                tf2_ros.ExtrapolationException) as err:
+            (x, y, _), q = self._tf.wait_lookup(
+                self.cfg['base_frame'].lstrip('/'), frame.lstrip('/'), None,
+                self.cfg['tf_timeout'], clock=rospy.get_time, is_shutdown=rospy.is_shutdown)
+        except TfLookupError as err:
             raise UserError("no tf from %s to the scan's frame %s within %.0f s: %s"
                             % (self.cfg['base_frame'], frame, self.cfg['tf_timeout'], err))
-        t, q = tf.transform.translation, tf.transform.rotation
-        return (t.x, t.y, _yaw(q))
+        return (x, y, quaternion_yaw(q))
 
     def _inputs(self, now):
         """(fresh, lost): whether every input is fresh, and the reason to end the mission

@@ -2,8 +2,11 @@
 
 `PathAccumulator` (rospy-free) keeps a pose every ``min_step`` metres (or ``min_turn``
 radians), so a 300 s mission stays a few thousand poses. `PathPublisher` (node
-`path_publisher`) subscribes `odom` and `ground_truth/odom` and publishes `paths/odom`
-(odom frame) and `paths/ground_truth` (the simulator's world frame) at ``~rate``. The
+`path_publisher`) publishes `paths/odom` (odom frame) and `paths/ground_truth` (the
+simulator's world frame) at ``~rate``, from `odom` and `ground_truth/odom`, which it
+follows only while a path has a subscriber (rviz): a path shows the trajectory since
+its first subscriber came (rviz started with the mission sees all of it; the
+navigation node's own `navigation/odom_path` holds the whole odometry path). The
 ground truth is for display only: no planning or control node reads it.
 """
 import math
@@ -55,14 +58,31 @@ class PathPublisher:
         turn = P.positive(get, "~min_turn", 0.2)
         self._lock = threading.Lock()
         self.paths = {}
-        for name, topic in (("odom", "odom"), ("ground_truth", "ground_truth/odom")):
+        self._topics = {"odom": "odom", "ground_truth": "ground_truth/odom"}
+        self._subs = {}
+        for name in self._topics:
             acc = PathAccumulator(step, turn)
             pub = rospy.Publisher("paths/" + name, Path, queue_size=1, latch=True)
             self.paths[name] = [acc, pub, None]
-            # 200 and 100 Hz: the stamp, frame and pose are read from the bytes
-            # (apf_explorer.rawmsg), not deserialised whole
-            rospy.Subscriber(topic, rospy.AnyMsg, self._on_odom, callback_args=name,
-                             queue_size=20)
+
+    def sync_subscriptions(self):
+        """Follow a path's input (200 or 100 Hz) only while someone subscribes to the
+        path: with nobody watching (a headless run) the node reads nothing. A path
+        starts when its first subscriber comes and is dropped when the last one goes.
+        The inputs are read from their bytes (apf_explorer.rawmsg)."""
+        rospy = self.rospy
+        for name, (acc, pub, _) in self.paths.items():
+            wanted = pub.get_num_connections() > 0
+            sub = self._subs.get(name)
+            if wanted and sub is None:
+                self._subs[name] = rospy.Subscriber(self._topics[name], rospy.AnyMsg,
+                                                    self._on_odom, callback_args=name,
+                                                    queue_size=20)
+            elif not wanted and sub is not None:
+                sub.unregister()
+                del self._subs[name]
+                with self._lock:
+                    acc.clear()
 
     def _on_odom(self, raw, name):
         from apf_explorer import rawmsg
@@ -109,6 +129,7 @@ class PathPublisher:
                 continue
             except self.rospy.ROSInterruptException:
                 break
+            self.sync_subscriptions()
             self.publish()
 
 

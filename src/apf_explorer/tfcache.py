@@ -245,3 +245,33 @@ class TfCache:
                     if clock() >= deadline or is_shutdown():
                         raise
                 self.condition.wait(poll)
+
+
+class RawTfListener:
+    """tf2_ros.TransformListener's role for a :class:`TfCache`: subscribes to /tf and
+    /tf_static with ``rospy.AnyMsg`` and inserts their transforms read from the bytes
+    (apf_explorer.rawmsg.iter_transforms). ``on_insert()`` (optional) runs after every
+    message; a malformed one is dropped with a throttled warning naming ``node``. The
+    only part of this module that needs rospy (imported here)."""
+
+    def __init__(self, cache, node, on_insert=None, warn_period=5.0):
+        import rospy
+        self.rospy, self.cache, self.node = rospy, cache, node
+        self.on_insert, self.warn_period = on_insert, warn_period
+        self.subs = [rospy.Subscriber(topic, rospy.AnyMsg, self._on_tf, static,
+                                      queue_size=100)
+                     for topic, static in (("/tf", False), ("/tf_static", True))]
+
+    def _on_tf(self, msg, static):
+        from apf_explorer import rawmsg
+        try:
+            self.cache.insert_message(rawmsg.iter_transforms(msg._buff), static)
+        except rawmsg.RawMessageError as err:
+            self.rospy.logwarn_throttle(self.warn_period, "%s: a malformed %s message (%s)"
+                                        % (self.node, "/tf_static" if static else "/tf", err))
+        if self.on_insert is not None:
+            self.on_insert()
+
+    def unregister(self):
+        for s in self.subs:
+            s.unregister()
