@@ -14,6 +14,7 @@ a thread switch and two interpreter-lock transfers per message and subscriber, w
 costs more CPU than serialising and sending it.
 """
 import math
+import socket
 import warnings
 
 import rospy
@@ -69,13 +70,43 @@ class SimTicker:
         return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
 
 
+class _NoDelay(rospy.SubscribeListener):
+    """Sets TCP_NODELAY on every connection of a publisher as it is made.
+
+    A subscriber asks for TCP_NODELAY or not in its connection header, and rospy's
+    publisher does what it asks; rospy's own /clock subscriber and most subscribers
+    do not ask. Without it the kernel's Nagle algorithm holds a small message back
+    while an earlier one is unacknowledged, and the receiver's delayed ACK lets that
+    last up to tens of milliseconds: a 200 Hz stream arrives in lumps, late. For the
+    lockstep (the simulator holds time until /odom and the setpoints are in) every
+    such delay is wall time lost."""
+
+    def __init__(self):
+        self.publisher = None
+
+    def peer_subscribe(self, topic_name, topic_publish, peer_publish):
+        impl = getattr(self.publisher, "impl", None)
+        for conn in list(getattr(impl, "connections", ()) or ()):
+            sock = getattr(conn, "socket", None)
+            if sock is not None:
+                try:
+                    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                except OSError:
+                    pass                  # closed meanwhile, or not TCP
+
+
 def synchronous_publisher(name, data_class, **kwargs):
     """``rospy.Publisher`` without a queue: ``publish`` serialises once and writes to
     each subscriber's socket from the calling thread (rospy's queue_size=None mode; its
-    warning about the missing queue_size is silenced). Small messages at a few hundred
-    hertz: a subscriber's socket buffer holds seconds of them, so a slow reader does
-    not block the publisher; a stalled one would, once its buffer is full."""
+    warning about the missing queue_size is silenced), with TCP_NODELAY on every
+    connection (:class:`_NoDelay`). Small messages at a few hundred hertz: a
+    subscriber's socket buffer holds seconds of them, so a slow reader does not block
+    the publisher; a stalled one would, once its buffer is full."""
     kwargs.pop("queue_size", None)
+    nodelay = _NoDelay()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
-        return rospy.Publisher(name, data_class, queue_size=None, **kwargs)
+        pub = rospy.Publisher(name, data_class, queue_size=None, subscriber_listener=nodelay,
+                              **kwargs)
+    nodelay.publisher = pub
+    return pub

@@ -121,3 +121,64 @@ def test_cpu_model_and_clock_bytes(tmp_path):
     assert perf.clock_seconds(struct.pack("<II", 12, 500000000)) == pytest.approx(12.5)
     m = perf.machine_info()
     assert m["cores"] >= 1 and len(m["loadavg"]) == 3
+
+
+def _table(costs, sim_seconds=10.0, wall_seconds=2.5, machine=None, bench=0.0):
+    """A CostTable whose rows cost ``costs`` {label: CPU s per simulated s}."""
+    rows = [perf.CostRow(label, label.split(":")[0], c * sim_seconds, c, 0.0, ":" in label)
+            for label, c in costs.items()]
+    table = perf.CostTable(rows, sum(costs.values()), sim_seconds, wall_seconds)
+    table.machine_cpu, table.bench_cpu = machine, bench
+    return table
+
+
+WITHIN = {"sim": 0.18, "slam_gmapping": 0.04, "mobile_navigation_node": 0.07,
+          "aruco_marker_publisher": 0.05, "odometry": 0.03, "mission_supervisor: record": 0.04,
+          "path_publisher": 0.02, "robot_state_publisher": 0.03, "rosmaster": 0.02,
+          "mission_supervisor": 0.02}
+
+
+def test_rows_fall_into_the_issues_budget_groups():
+    groups = {b.group: b for b in perf.budget_rows(_table(WITHIN))}
+    assert list(groups) == ["sim", "slam_gmapping", "navigation", "aruco_marker_publisher",
+                            "odometry", "rosbag record", "everything else"]
+    assert groups["navigation"].labels == ["mobile_navigation_node"]
+    assert groups["rosbag record"].labels == ["mission_supervisor: record"]
+    assert sorted(groups["everything else"].labels) == [
+        "mission_supervisor", "path_publisher", "robot_state_publisher", "rosmaster"]
+    assert groups["everything else"].cost == pytest.approx(0.09)
+    assert sum(b.cost for b in groups.values()) == pytest.approx(sum(WITHIN.values()))
+
+
+def test_goals_met_only_when_every_budget_the_total_and_the_factor_are():
+    assert perf.verdicts(_table(WITHIN)) == []            # 0.50 total, factor 4
+    over = dict(WITHIN, odometry=0.05)                    # one group over its budget
+    assert [m.split(":")[0] for m in perf.verdicts(_table(over))] == ["odometry"]
+    slow = perf.verdicts(_table(WITHIN, wall_seconds=5.0))    # factor 2
+    assert len(slow) == 1 and slow[0].startswith("real-time factor 2.00")
+    heavy = dict(WITHIN, **{"sim: render child": 0.15})    # a child of the sim: its group
+    missed = perf.verdicts(_table(heavy))
+    assert [m.split(":")[0] for m in missed] == ["sim", "total"]
+    text = "\n".join(perf.format_budgets(_table(heavy)))
+    assert "NO" in text and "yes" in text
+
+
+def test_machine_accounting_counts_the_rows_and_the_benchmark():
+    table = _table(WITHIN, machine=5.5, bench=0.5)        # rows 5.0 s + 0.5 s own
+    assert table.accounting == pytest.approx(1.0)
+    assert "more than" not in "\n".join(perf.format_budgets(table))
+    loaded = _table(WITHIN, machine=8.0, bench=0.5)       # someone else used 2.5 s
+    assert loaded.accounting == pytest.approx(5.5 / 8.0)
+    assert "another load" in "\n".join(perf.format_budgets(loaded))
+    assert _table(WITHIN).accounting is None
+
+
+def test_machine_busy_reads_proc_stat(tmp_path):
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  100 5 50 1000 7 3 2 9 0 0\ncpu0 50 2 25 500 3 1 1 4 0 0\n")
+    assert perf.machine_busy(str(stat), clk_tck=100) == pytest.approx(1.60)
+    live = perf.machine_busy()
+    assert live > 0 and perf.machine_busy() >= live
+    stat.write_text("intr 1 2 3\n")
+    with pytest.raises(ValueError):
+        perf.machine_busy(str(stat))

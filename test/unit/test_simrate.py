@@ -53,3 +53,25 @@ def test_time_jump_back_raises_and_restarts(sim_clock):
         ticker.wait()
     threading.Timer(0.05, sim_clock, args=(0.0102,)).start()
     assert [s.to_sec() for s in ticker.wait()] == pytest.approx([0.01])
+
+
+def test_synchronous_publishers_set_tcp_nodelay_on_every_connection():
+    import socket
+    import types
+    from apf_explorer.simrate import _NoDelay
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    client = socket.create_connection(server.getsockname())
+    accepted, _ = server.accept()
+    try:
+        assert accepted.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY) == 0
+        listener = _NoDelay()
+        listener.publisher = types.SimpleNamespace(impl=types.SimpleNamespace(
+            connections=[types.SimpleNamespace(socket=accepted),
+                         types.SimpleNamespace(socket=None)]))    # a closed connection
+        listener.peer_subscribe("/odom", None, None)
+        assert accepted.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY) == 1
+    finally:
+        for s in (client, accepted, server):
+            s.close()

@@ -27,7 +27,7 @@ import re
 import subprocess
 import time
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
@@ -64,6 +64,17 @@ def parse_stat(text, clk_tck=CLK_TCK):
     state, ppid = rest[0], int(rest[1])
     utime, stime, cutime, cstime = (int(v) / clk_tck for v in rest[11:15])
     return ProcStat(pid, comm, state, ppid, utime, stime, cutime, cstime, int(rest[19]))
+
+
+def machine_busy(path="/proc/stat", clk_tck=CLK_TCK):
+    """Busy CPU seconds of the whole machine since boot, all cores: user + nice + system +
+    irq + softirq of /proc/stat's first line (idle, iowait and steal left out)."""
+    with open(path) as fh:
+        fields = fh.readline().split()
+    if not fields or fields[0] != "cpu":
+        raise ValueError("%s: no cpu line" % path)
+    user, nice, system, _idle, _iowait, irq, softirq = (int(v) for v in fields[1:8])
+    return (user + nice + system + irq + softirq) / clk_tck
 
 
 @dataclass
@@ -207,6 +218,18 @@ class CostTable:
     sim_seconds: float
     wall_seconds: float
     missing: List[str] = field(default_factory=list)   # rows whose process ended
+    machine_cpu: Optional[float] = None   # [s CPU] the whole machine's busy time (/proc/stat)
+    bench_cpu: Optional[float] = None     # [s CPU] the benchmark process's own
+
+    @property
+    def accounting(self):
+        """(rows + the benchmark's own CPU) / the machine's busy time in the window: 1.0
+        when the table accounts for all the work the machine did (nothing else running);
+        None without the machine's figure."""
+        if not self.machine_cpu:
+            return None
+        own = sum(r.cpu for r in self.rows) + (self.bench_cpu or 0.0)
+        return own / self.machine_cpu
 
     @property
     def real_time_factor(self):
@@ -234,6 +257,90 @@ def cost_table(nodes, before, after, sim_seconds, wall_seconds):
         r.share = r.per_sim_s / total if total > 0 else 0.0
     rows.sort(key=lambda r: (-r.per_sim_s, r.label))
     return CostTable(rows, total, sim_seconds, wall_seconds, missing)
+
+
+# Issue 13's budgets [CPU s per simulated s] for the full stack (mission.launch, marker 8,
+# mapping and recording on) on a 2-core machine, and its goals for the whole.
+# (group, how its rows are recognised, budget): a row belongs to the first group that
+# claims it; "everything else" takes the rest (paths, robot_state_publisher, supervisor,
+# master, rosout).
+BUDGETS = (
+    ("sim", lambda label: label == "sim" or label.startswith("sim: "), 0.20),
+    ("slam_gmapping", lambda label: label == "slam_gmapping", 0.05),
+    ("navigation", lambda label: label in ("navigation", "mobile_navigation_node"), 0.08),
+    ("aruco_marker_publisher", lambda label: label == "aruco_marker_publisher", 0.08),
+    ("odometry", lambda label: label == "odometry", 0.04),
+    ("rosbag record", lambda label: label.endswith((": record", ": rosbag")), 0.05),
+    ("everything else", lambda label: True, 0.10),
+)
+TOTAL_BUDGET = 0.6      # [CPU s / sim s]
+RTF_GOAL = 3.0          # [-] real-time factor of the window
+ACCOUNTING_TOLERANCE = 0.10   # the table within 10 % of the machine's own accounting
+
+
+@dataclass
+class BudgetRow:
+    group: str
+    cost: float             # [CPU s / sim s]
+    budget: float
+    labels: List[str]
+
+    @property
+    def ok(self):
+        return self.cost <= self.budget
+
+
+def budget_rows(table, budgets=BUDGETS):
+    """The table's rows summed into the budget groups, in the budgets' order."""
+    out = [BudgetRow(name, 0.0, budget, []) for name, _, budget in budgets]
+    for r in table.rows:
+        for row, (_, claims, _) in zip(out, budgets):
+            if claims(r.label):
+                row.cost += r.per_sim_s
+                row.labels.append(r.label)
+                break
+    return out
+
+
+def verdicts(table, budgets=BUDGETS):
+    """The goals the window missed, as lines (empty: every goal met)."""
+    missed = ["%s: %.3f CPU s per simulated s, budget %.2f" % (b.group, b.cost, b.budget)
+              for b in budget_rows(table, budgets) if not b.ok]
+    if table.total > TOTAL_BUDGET:
+        missed.append("total: %.3f CPU s per simulated s, budget %.2f"
+                      % (table.total, TOTAL_BUDGET))
+    rtf = table.real_time_factor
+    if rtf is None or rtf < RTF_GOAL:
+        missed.append("real-time factor %s, goal %.1f or more"
+                      % ("-" if rtf is None else "%.2f" % rtf, RTF_GOAL))
+    return missed
+
+
+def format_budgets(table, budgets=BUDGETS):
+    """Lines of text: the budget table (group, cost, budget, met), the total and the
+    real-time factor against their goals, and the machine's accounting."""
+    rows = budget_rows(table, budgets)
+    width = max(len(r.group) for r in rows + [BudgetRow("total", 0, 0, [])])
+    lines = ["%-*s  %14s  %7s  %s" % (width, "budget group", "CPU s / sim s", "budget",
+                                      "met")]
+    for r in rows:
+        lines.append("%-*s  %14.3f  %7.2f  %s" % (width, r.group, r.cost, r.budget,
+                                                   "yes" if r.ok else "NO"))
+    lines.append("%-*s  %14.3f  %7.2f  %s" % (width, "total", table.total, TOTAL_BUDGET,
+                                               "yes" if table.total <= TOTAL_BUDGET else "NO"))
+    rtf = table.real_time_factor
+    lines.append("%-*s  %14s  %7s  %s" % (
+        width, "real-time factor", "-" if rtf is None else "%.2f" % rtf,
+        ">= %.0f" % RTF_GOAL, "yes" if rtf is not None and rtf >= RTF_GOAL else "NO"))
+    acc = table.accounting
+    if acc is not None:
+        lines.append("machine accounting (/proc/stat): %.1f CPU s busy in the window; the "
+                     "rows and this benchmark's own %.1f s account for %.1f %% of it%s"
+                     % (table.machine_cpu, table.bench_cpu or 0.0, 100.0 * acc,
+                        "" if abs(acc - 1.0) <= ACCOUNTING_TOLERANCE else
+                        " (more than %.0f %% off: another load on the machine?)"
+                        % (100 * ACCOUNTING_TOLERANCE)))
+    return lines
 
 
 def format_table(table, machine=None):
@@ -274,6 +381,14 @@ def table_json(table, machine=None, extra=None):
         "nodes": [{"node": r.label, "cpu_s": r.cpu, "cpu_per_sim_s": r.per_sim_s,
                    "share": r.share, "child_process": r.child} for r in table.rows],
         "ended_during_window": table.missing,
+        "machine_busy_cpu_s": table.machine_cpu,
+        "bench_cpu_s": table.bench_cpu,
+        "accounting": table.accounting,
+        "budgets": [{"group": b.group, "cpu_per_sim_s": b.cost, "budget": b.budget,
+                     "met": b.ok, "rows": b.labels} for b in budget_rows(table)],
+        "total_budget": TOTAL_BUDGET,
+        "rtf_goal": RTF_GOAL,
+        "missed": verdicts(table),
     }
     if machine:
         out["machine"] = machine
@@ -375,7 +490,7 @@ class StackRun:
                 raise TimeoutError("%s: /clock at %s s after %.0f s (wall), waiting for %.1f s"
                                    % (what, "none" if self.sim_time is None
                                       else "%.2f" % self.sim_time, wall_timeout, t))
-            time.sleep(0.005)
+            time.sleep(0.02)
         return True
 
     def nodes(self):
@@ -398,10 +513,12 @@ def measure(run, start, duration, wall_timeout, expected=()):
         raise RuntimeError("the launch ended before simulated time %.1f s" % start)
     nodes = run.nodes()
     t0, w0 = run.sim_time, time.monotonic()
+    m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
     reached = run.wait_sim(start + duration, wall_timeout, "end of the window")
     after = snapshot(nodes)
     t1, w1 = run.sim_time, time.monotonic()
+    m1, own1 = machine_busy(), time.process_time()
     if not reached:
         notes.append("the launch ended at %.1f s simulated, before the window's end" % t1)
     names = {n.node for n in nodes}
@@ -410,7 +527,9 @@ def measure(run, start, duration, wall_timeout, expected=()):
         if not any(a in names for a in alternatives):
             notes.append("node %s was not found among the stack's processes"
                          % " or ".join(alternatives))
-    return cost_table(nodes, before, after, t1 - t0, w1 - w0), nodes, notes
+    table = cost_table(nodes, before, after, t1 - t0, w1 - w0)
+    table.machine_cpu, table.bench_cpu = m1 - m0, own1 - own0
+    return table, nodes, notes
 
 
 # the stack's nodes (mission.launch with mapping), for the missing-node check

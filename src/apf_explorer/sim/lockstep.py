@@ -36,6 +36,7 @@ class Lockstep:
         self.released = set()
         self._cond = threading.Condition()
         self.waited = 0.0         # [s wall] spent holding time, for the record
+        self.holds = {}           # topic -> times it held the simulation
 
     def update(self, topic, stamp):
         with self._cond:
@@ -63,6 +64,16 @@ class Lockstep:
         """Block until every active topic is within ``slack`` of time ``t``."""
         start = time.monotonic()
         with self._cond:
-            while self.lagging(t, time.monotonic()) and not should_stop():
+            topic = self.lagging(t, start)
+            if topic is not None:
+                self.holds[topic] = self.holds.get(topic, 0) + 1
+            while topic is not None and not should_stop():
                 self._cond.wait(0.05)
+                topic = self.lagging(t, time.monotonic())
         self.waited += time.monotonic() - start
+
+    def wait_summary(self):
+        """'/odom held 12 times, ...' (the topic that lagged first at each hold)."""
+        return ", ".join("%s held %d times" % kv for kv in sorted(self.holds.items())) \
+            or "never held"
+

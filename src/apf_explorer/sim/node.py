@@ -227,9 +227,9 @@ class SimNode:
         self.p_rtf = fast("sim/real_time_factor", Float64, queue_size=2)
         self.p_markers = pub("sim/world_markers", MarkerArray, queue_size=1, latch=True)
         rospy.Subscriber("left_wheel_velocity_controller/command", Float64,
-                         self._command_cb, callback_args=0, queue_size=1)
+                         self._command_cb, callback_args=0, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber("right_wheel_velocity_controller/command", Float64,
-                         self._command_cb, callback_args=1, queue_size=1)
+                         self._command_cb, callback_args=1, queue_size=1, tcp_nodelay=True)
         rospy.Service("gazebo/reset_simulation", Empty, lambda _: self._request("reset"))
         rospy.Service("gazebo/pause_physics", Empty, lambda _: self._request("pause"))
         rospy.Service("gazebo/unpause_physics", Empty, lambda _: self._request("unpause"))
@@ -237,7 +237,7 @@ class SimNode:
         rospy.Subscriber("faults/schedule", String, self._faults_cb, queue_size=1)
         for topic in self.lockstep.topics:
             rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb, callback_args=topic,
-                             queue_size=1)
+                             queue_size=1, tcp_nodelay=True)
 
     def _lockstep_cb(self, msg, topic):
         try:
@@ -443,6 +443,9 @@ class SimNode:
             if self.renderer is not None:
                 self.renderer.close()
             self.sim.close()
+            if self.lockstep.topics:
+                rospy.loginfo("sim: lockstep held simulated time for %.1f s of wall time "
+                              "(%s)" % (self.lockstep.waited, self.lockstep.wait_summary()))
             n, total, worst = self._frame_stats
             if n:
                 rospy.loginfo("sim: camera (%s%s): %d frames, published %.1f ms (mean), "

@@ -1,0 +1,38 @@
+"""bench/rtf's figures are the machine's own (issue 13): over its window, the CPU of the
+stack's processes plus the benchmark's own agrees with the busy time the kernel counted
+for the whole machine (/proc/stat) within 10 %, and the budget table covers every row.
+
+A short window of the full mission stack (marker 8, recording on). The suite runs one
+test at a time, so the stack is what the machine does during the window; the goals
+themselves (0.6 CPU s per simulated s, a real-time factor of 3) are the benchmark's
+verdict, not this test's: it asserts only what holds on any machine."""
+import json
+import os
+import subprocess
+import sys
+
+from apf_explorer.analysis import perf
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+WALL_LIMIT = 900.0          # [s] wall-clock timeout only
+
+
+def test_rtf_rows_agree_with_the_machines_accounting(tmp_path):
+    out = tmp_path / "rtf.json"
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench", "rtf"), "--record", "--warmup", "3",
+         "--duration", "10", "--out", str(out)],
+        stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=WALL_LIMIT)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]    # 1: a goal missed
+    assert "budget group" in proc.stdout and "machine accounting" in proc.stdout
+    result = json.loads(out.read_text())
+    assert result["sim_seconds"] >= 9.5
+    assert result["machine_busy_cpu_s"] > 0
+    assert abs(result["accounting"] - 1.0) <= perf.ACCOUNTING_TOLERANCE, (
+        result["accounting"], result["machine_busy_cpu_s"], result["bench_cpu_s"],
+        [(n["node"], n["cpu_s"]) for n in result["nodes"]])
+    grouped = sum(b["cpu_per_sim_s"] for b in result["budgets"])
+    assert abs(grouped - result["total_cpu_per_sim_s"]) < 1e-9
+    assert {n["node"] for n in result["nodes"]} == {
+        label for b in result["budgets"] for label in b["rows"]}
+    assert (proc.returncode == 1) == bool(result["missed"])
