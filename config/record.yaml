@@ -19,14 +19,19 @@ topics:
   - /navigation/tracking_error              # std_msgs/Float64, norm of eq. 46 on B [m], 100 Hz
   - /mission/status                         # the navigation node's state line
   - /aruco_marker_publisher/markers_list    # std_msgs/UInt32MultiArray, ids seen per frame
-  # -- lidar, map, frames (Fig. 16; replay in rviz) ------------------------------------
+  # -- lidar, map (Fig. 16) -------------------------------------------------------------
   - /scan                                   # sensor_msgs/LaserScan, 40 Hz, ~3 kB each
   - /map                                    # nav_msgs/OccupancyGrid, latched (mapping node)
-  - /tf                                     # odom -> robot_footprint, map -> odom
-  - /tf_static                              # robot_state_publisher's fixed frames, latched
   # -- simulator health ----------------------------------------------------------------
   - /sim/contacts                           # std_msgs/UInt32 running count, 10 Hz
   - /sim/real_time_factor                   # std_msgs/Float64, once per simulated second
+
+# Added by record_tf:=true: the frames, to replay the bag in rviz (the analysis reads none
+# of them; /tf alone is ~270 messages per simulated second, a fifth of the bag, and the
+# recorder's cost is per message).
+tf:
+  - /tf                                     # odom -> robot_footprint 200 Hz, map -> odom, wheels
+  - /tf_static                              # robot_state_publisher's fixed frames, latched
 
 # Added by the launch option that records images (about 9 MB/s of simulated time each).
 images:

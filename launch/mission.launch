@@ -12,6 +12,7 @@
   <arg name="rviz" default="false" doc="start rviz with rviz/mission.rviz"/>
   <arg name="record" default="false" doc="record a bag (topics of config/record.yaml) into the run folder"/>
   <arg name="record_images" default="false" doc="also record the camera and ArUco result images (large)"/>
+  <arg name="record_tf" default="false" doc="also record /tf and /tf_static (to replay the bag in rviz; the analysis does not read them)"/>
   <arg name="bag" default="" doc="path of the recorded bag; empty = mission.bag in the run folder (analysed at the end: report.md and figures)"/>
   <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible, 2 twice real time"/>
   <arg name="odometry" default="imu" doc="odometry yaw source: imu (the report's) or passive (encoders only)"/>
@@ -74,6 +75,7 @@
     <param name="run_dir" type="str" value="$(arg run_dir)"/>
     <param name="record" value="$(arg record)"/>
     <param name="record_images" value="$(arg record_images)"/>
+    <param name="record_tf" value="$(arg record_tf)"/>
     <param name="bag" type="str" value="$(arg bag)"/>
     <param name="save_map" value="$(arg mapping)"/>
   </node>

@@ -5,7 +5,8 @@ It owns the run folder of a mission and what happens around the navigation node:
 - creates the run folder (``~run_dir``; empty: ``runs/<date-time>/`` in the package,
   or ``~/.ros/apf_explorer/runs/<date-time>/`` where the package is not writable);
 - records a bag there with Debian's ``rosbag record`` when ``~record`` is true, the
-  topics from config/record.yaml (plus its ``images`` with ``~record_images``);
+  topics from config/record.yaml (plus its ``images`` with ``~record_images`` and its
+  ``tf`` with ``~record_tf``);
 - shows one progress line while the mission runs (state, room, simulated time,
   real-time factor, distance driven by odometry), refreshed in place on a terminal;
 - when the navigation node publishes its result (``mission/result``, latched JSON) or
@@ -57,12 +58,12 @@ def default_run_dir(now=None):
     return os.path.join(os.path.expanduser("~/.ros/apf_explorer/runs"), stamp)
 
 
-def checked_record_topics(path, images=False):
+def checked_record_topics(path, images=False, tf=False):
     """config/record.yaml's topics (apf_explorer.analysis.bag.record_topics), checked."""
     from apf_explorer.analysis.bag import record_topics
     from apf_explorer.errors import UserError
     try:
-        topics = record_topics(path, images)
+        topics = record_topics(path, images, tf)
     except (OSError, ValueError) as err:
         raise UserError("%s: cannot read the topic list: %s" % (path, err))
     if not topics or not all(isinstance(t, str) and t.startswith("/") for t in topics):
@@ -92,7 +93,7 @@ def summary_table(result):
 class Supervisor:
     """See the module docstring. Params: ~run_dir (''), ~record (false), ~bag ('' = run
     folder/mission.bag),
-    ~record_images (false), ~record_config (config/record.yaml), ~analyze (true),
+    ~record_images (false), ~record_tf (false), ~record_config (config/record.yaml), ~analyze (true),
     ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120)."""
 
     def __init__(self):
@@ -105,6 +106,7 @@ class Supervisor:
             P.checked(get, "~run_dir", "", str).strip() or default_run_dir()))
         self.record = P.checked(get, "~record", False, bool)
         self.record_images = P.checked(get, "~record_images", False, bool)
+        self.record_tf = P.checked(get, "~record_tf", False, bool)
         self.record_config = P.checked(get, "~record_config",
                                        os.path.join(PKG_DIR, "config", "record.yaml"), str)
         self.analyze = P.checked(get, "~analyze", True, bool)
@@ -112,7 +114,7 @@ class Supervisor:
         self.save_map = P.checked(get, "~save_map", True, bool)
         self.progress_period = P.positive(get, "~progress_period", 0.5)
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
-        topics = (checked_record_topics(self.record_config, self.record_images)
+        topics = (checked_record_topics(self.record_config, self.record_images, self.record_tf)
                   if self.record else [])
         from apf_explorer.errors import UserError, launched_node_name
         try:

@@ -83,6 +83,13 @@ def wait_for(pred, timeout, what):
     pytest.fail("timed out waiting for %s" % what)
 
 
+def sigint_as_on_a_terminal():
+    """preexec_fn: SIGINT back to its default in the child. A suite started from a
+    background job (CI, `make test &`) has SIGINT ignored, and an ignored signal stays
+    ignored across fork and exec: the demo would never see the Ctrl-C this test sends."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def stop_demo(demo, run_pids):
     """After a failure: interrupt the demo as a user would, then kill what is left."""
     if demo.poll() is None:
@@ -120,7 +127,8 @@ def test_demo_listens_on_loopback_only_and_ctrl_c_leaves_nothing(tmp_path):
     out = open(tmp_path / "demo.out", "w")
     demo = subprocess.Popen([sys.executable, "-m", "apf_explorer.demo", "--marker-id", "8",
                              "--run-dir", str(run_dir)], stdout=out, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
+                            stdin=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=sigint_as_on_a_terminal)
     try:
         def under_way():        # a status line at a simulated time past 1 s
             text = (tmp_path / "demo.out").read_text()

@@ -533,8 +533,10 @@ def test_record_list_covers_what_the_analysis_reads():
     from apf_explorer.analysis.report import NEEDED, MAP, RTF, MARKERS_LIST, STATUS
     path = os.path.join(ROOT, "config", "record.yaml")
     topics = B.record_topics(path)
-    assert set(NEEDED) | {MAP, RTF, MARKERS_LIST, STATUS, "/tf", "/tf_static"} <= set(topics)
+    assert set(NEEDED) | {MAP, RTF, MARKERS_LIST, STATUS} <= set(topics)
     assert "/clock" not in topics and not any("image" in t for t in topics)
+    assert "/tf" not in topics                # read by no analysis: record_tf:=true adds it
+    assert {"/tf", "/tf_static"} <= set(B.record_topics(path, tf=True))
     with_images = B.record_topics(path, images=True)
     assert {"/camera/rgb/image_raw", "/aruco_marker_publisher/result"} <= set(with_images)
 

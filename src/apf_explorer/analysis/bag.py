@@ -484,12 +484,15 @@ def read_bag(path, topics=None):
                start, end)
 
 
-def record_topics(config_path, images=False):
-    """The topic list of config/record.yaml (``topics`` and, with ``images``, ``images``)."""
+def record_topics(config_path, images=False, tf=False):
+    """The topic list of config/record.yaml: ``topics``, with ``images`` its ``images``,
+    with ``tf`` its ``tf`` (the frames, for replaying the bag in rviz)."""
     import yaml
     with open(config_path) as fh:
         doc = yaml.safe_load(fh) or {}
     topics = list(doc.get("topics") or [])
     if images:
         topics += list(doc.get("images") or [])
+    if tf:
+        topics += list(doc.get("tf") or [])
     return topics
