@@ -182,3 +182,13 @@ def test_machine_busy_reads_proc_stat(tmp_path):
     stat.write_text("intr 1 2 3\n")
     with pytest.raises(ValueError):
         perf.machine_busy(str(stat))
+
+
+def test_reference_speed_is_a_positive_rate_and_is_printed():
+    speed = perf.reference_speed(0.02)
+    assert speed > 0
+    table = _table(WITHIN, machine=5.5, bench=0.5)
+    table.speed = (speed, speed)
+    text = "\n".join(perf.format_budgets(table))
+    assert "machine speed" in text and ("%.1f before" % speed) in text
+    assert perf.table_json(table)["reference_speed_before_after"] == [speed, speed]

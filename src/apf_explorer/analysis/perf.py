@@ -66,6 +66,24 @@ def parse_stat(text, clk_tck=CLK_TCK):
     return ProcStat(pid, comm, state, ppid, utime, stime, cutime, cstime, int(rest[19]))
 
 
+def reference_speed(cpu_seconds=0.2):
+    """Millions of iterations of a fixed pure-Python loop per CPU second of this process.
+
+    The CPU a process needs for the same work is not a constant of a virtual machine: on
+    this project's 2-core VM the same loop's rate varied about twofold within an hour
+    (the host's other guests; the README's performance section). bench/rtf measures
+    this before and after its window, so CPU figures of two runs can be compared: at
+    half the speed the same stack costs about twice the CPU seconds."""
+    n, start = 0, time.process_time()
+    while True:
+        for i in range(20000):
+            n += i & 7
+        used = time.process_time() - start
+        if used >= cpu_seconds:
+            break
+    return (n / 3.5) / used / 1e6         # the loop adds 3.5 per iteration on average
+
+
 def machine_busy(path="/proc/stat", clk_tck=CLK_TCK):
     """Busy CPU seconds of the whole machine since boot, all cores: user + nice + system +
     irq + softirq of /proc/stat's first line (idle, iowait and steal left out)."""
@@ -219,6 +237,7 @@ class CostTable:
     wall_seconds: float
     missing: List[str] = field(default_factory=list)   # rows whose process ended
     machine_cpu: Optional[float] = None   # [s CPU] the whole machine's busy time (/proc/stat)
+    speed: Optional[tuple] = None         # reference_speed() before and after the window
     bench_cpu: Optional[float] = None     # [s CPU] the benchmark process's own
 
     @property
@@ -332,6 +351,11 @@ def format_budgets(table, budgets=BUDGETS):
     lines.append("%-*s  %14s  %7s  %s" % (
         width, "real-time factor", "-" if rtf is None else "%.2f" % rtf,
         ">= %.0f" % RTF_GOAL, "yes" if rtf is not None and rtf >= RTF_GOAL else "NO"))
+    if table.speed:
+        lines.append("machine speed (reference loop, apf_explorer.analysis.perf."
+                     "reference_speed): %.1f before, %.1f after the window [million "
+                     "iterations per CPU s]; CPU figures scale with its inverse"
+                     % table.speed)
     acc = table.accounting
     if acc is not None:
         lines.append("machine accounting (/proc/stat): %.1f CPU s busy in the window; the "
@@ -384,6 +408,7 @@ def table_json(table, machine=None, extra=None):
         "machine_busy_cpu_s": table.machine_cpu,
         "bench_cpu_s": table.bench_cpu,
         "accounting": table.accounting,
+        "reference_speed_before_after": list(table.speed) if table.speed else None,
         "budgets": [{"group": b.group, "cpu_per_sim_s": b.cost, "budget": b.budget,
                      "met": b.ok, "rows": b.labels} for b in budget_rows(table)],
         "total_budget": TOTAL_BUDGET,
@@ -512,6 +537,7 @@ def measure(run, start, duration, wall_timeout, expected=()):
     if not run.wait_sim(start, wall_timeout, "start of the window"):
         raise RuntimeError("the launch ended before simulated time %.1f s" % start)
     nodes = run.nodes()
+    speed0 = reference_speed()
     t0, w0 = run.sim_time, time.monotonic()
     m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
@@ -529,6 +555,7 @@ def measure(run, start, duration, wall_timeout, expected=()):
                          % " or ".join(alternatives))
     table = cost_table(nodes, before, after, t1 - t0, w1 - w0)
     table.machine_cpu, table.bench_cpu = m1 - m0, own1 - own0
+    table.speed = (speed0, reference_speed())
     return table, nodes, notes
 
 
