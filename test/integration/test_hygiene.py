@@ -288,7 +288,9 @@ def test_every_entry_point_starts_ros_through_rosenv():
                      os.path.join(PKG, "test", "integration", "conftest.py")]
     for path in entry_points:
         texts = _imported_texts(path)
-        starts_ros = any(re.search(r"\.launch\(|init_node\(|roslaunch|RosEnv", t) for t in texts)
+        # code that starts ROS (prose that names roslaunch, as errors.py's, does not)
+        starts_ros = any(re.search(r"""\.launch\(|init_node\(|import roslaunch|roslaunch\.|"""
+                                   r"""['"]roslaunch['"]|RosEnv""", t) for t in texts)
         if starts_ros:
             assert any("RosEnv(" in t for t in texts), "%s starts ROS without RosEnv" % path
     exempt = {os.path.join(PKG, "src", "apf_explorer", "testing", "rosenv.py"),

@@ -47,3 +47,18 @@ def test_true_geometry_arguments():
     root = ET.fromstring(render_xacro(XACRO, {"wheel_separation": 0.42, "left_wheel_radius": 0.099}))
     assert floats(joint(root, "left_wheel_hinge").find("origin").get("xyz")) == pytest.approx([0, 0.21, -0.001])
     assert floats(joint(root, "right_wheel_hinge").find("origin").get("xyz")) == pytest.approx([0, -0.21, 0])
+
+
+def test_pybullet_gets_every_link_with_an_inertial_the_frames_nearly_massless():
+    import xml.etree.ElementTree as ET
+    from apf_explorer.sim.robot import FRAMELESS_MASS, with_frameless_inertials
+    text = render_xacro(XACRO)
+    filled = with_frameless_inertials(text)
+    assert links_without_inertial(filled) == []
+    masses = {l.get("name"): float(l.find("inertial/mass").get("value"))
+              for l in ET.fromstring(filled).findall("link")}
+    for name in links_without_inertial(text):
+        assert masses[name] == FRAMELESS_MASS
+    original = {l.get("name"): float(l.find("inertial/mass").get("value"))
+                for l in ET.fromstring(text).findall("link") if l.find("inertial") is not None}
+    assert all(masses[n] == m for n, m in original.items())    # the others unchanged

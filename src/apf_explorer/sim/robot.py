@@ -3,8 +3,8 @@
 The URDF comes from urdf/robot.urdf.xacro rendered with the *true* wheel geometry (which
 may differ from the nominal one on purpose, to reproduce systematic odometry errors,
 report ch. 4). Links without an <inertial> (robot_footprint, camera_link_optical, imu)
-would get PyBullet's default of 1 kg; they are made massless-like here so the robot
-weighs its 9 kg.
+would get PyBullet's default of 1 kg; PyBullet is given them with a massless-like
+<inertial> (with_frameless_inertials) so the robot weighs its 9 kg.
 """
 import os
 import tempfile
@@ -29,6 +29,22 @@ def links_without_inertial(urdf_text):
             if el.find("inertial") is None]
 
 
+def with_frameless_inertials(urdf_text):
+    """The URDF with a FRAMELESS_MASS <inertial> in every link that has none, for
+    PyBullet only (robot_state_publisher keeps the URDF as it is): PyBullet would give
+    such a link 1 kg and print a warning without a line end for each, which runs into
+    the next line another node writes to the terminal."""
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(urdf_text)
+    for link in root.findall("link"):
+        if link.find("inertial") is None:
+            inertial = ET.SubElement(link, "inertial")
+            ET.SubElement(inertial, "mass", value=repr(FRAMELESS_MASS))
+            d = repr(FRAMELESS_MASS * 1e-4)
+            ET.SubElement(inertial, "inertia", ixx=d, iyy=d, izz=d, ixy="0", ixz="0", iyz="0")
+    return ET.tostring(root, encoding="unicode")
+
+
 class PyBulletRobot:
     """A URDF robot in a PyBullet client, wheels under torque control.
 
@@ -43,7 +59,7 @@ class PyBulletRobot:
         self.client = client
         fd, self._urdf_path = tempfile.mkstemp(prefix="apf_robot_", suffix=".urdf")
         with os.fdopen(fd, "w") as fh:
-            fh.write(urdf_text)
+            fh.write(with_frameless_inertials(urdf_text))
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         quat = pb.getQuaternionFromEuler((0.0, 0.0, yaw))
         self.body = pb.loadURDF(self._urdf_path, position, quat, flags=flags,
@@ -59,8 +75,6 @@ class PyBulletRobot:
         if missing:
             raise ValueError("robot description lacks joints %s" % ", ".join(missing))
         self.wheels = [self.joint_index[n] for n in WHEEL_JOINTS]
-        no_inertial = {self.link_index[n] for n in links_without_inertial(urdf_text)
-                       if n in self.link_index}
         for link in range(-1, pb.getNumJoints(self.body, physicsClientId=client)):
             mass = pb.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
             if link in self.wheels:
@@ -70,10 +84,6 @@ class PyBulletRobot:
             else:
                 pb.changeDynamics(self.body, link, lateralFriction=0.0, rollingFriction=0.0,
                                   spinningFriction=0.0, physicsClientId=client)
-            if link in no_inertial:
-                pb.changeDynamics(self.body, link, mass=FRAMELESS_MASS,
-                                  localInertiaDiagonal=[FRAMELESS_MASS * 1e-4] * 3,
-                                  physicsClientId=client)
         # Rigid casters touching the ground with rigid wheels make the load split
         # indeterminate, and PyBullet put 90 % of the weight on the casters: the wheels
         # then slipped on every acceleration and the robot coasted after a stop. Soft
