@@ -231,16 +231,14 @@ class Supervisor:
         return self.node_error
 
     def _navigation_alive(self):
-        import rosgraph
+        """Registered with the master (lookupNode) and its process answering (a killed
+        process stays registered): two small calls a second, not the master's whole
+        system state."""
+        from apf_explorer.faults.graph import node_alive
         try:
-            state = rosgraph.Master("/mission_supervisor").getSystemState()
+            return node_alive(NAV_NODE, "/mission_supervisor")
         except Exception:  # noqa: BLE001 - master gone: the launch is ending
             return False
-        if not any(NAV_NODE in nodes for group in state for _, nodes in group):
-            return False
-        # a killed process stays registered with the master: ask the node itself
-        from apf_explorer.faults.graph import node_alive
-        return node_alive(NAV_NODE, "/mission_supervisor")
 
     # -- main ---------------------------------------------------------------------------------
     def run(self):
