@@ -534,14 +534,14 @@ def measure(run, start, duration, wall_timeout, expected=()):
     returns (CostTable, nodes, notes). The node list is taken at ``start`` (every node
     is up by then; ``expected`` names are checked and missing ones noted)."""
     notes = []
+    speed0 = reference_speed()          # before the window: it takes a moment of CPU
     if not run.wait_sim(start, wall_timeout, "start of the window"):
         raise RuntimeError("the launch ended before simulated time %.1f s" % start)
     nodes = run.nodes()
-    speed0 = reference_speed()
     t0, w0 = run.sim_time, time.monotonic()
     m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
-    reached = run.wait_sim(start + duration, wall_timeout, "end of the window")
+    reached = run.wait_sim(t0 + duration, wall_timeout, "end of the window")
     after = snapshot(nodes)
     t1, w1 = run.sim_time, time.monotonic()
     m1, own1 = machine_busy(), time.process_time()
