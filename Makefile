@@ -38,9 +38,11 @@ $(STAMPS)/apt: Makefile
 	fi
 	@touch $@
 
+# pip runs with PYTHONPATH empty: a shell that sourced another clone's env.sh has that
+# clone's venv on PYTHONPATH, and pip would find the packages there and install none.
 $(STAMPS)/venv: requirements.txt $(STAMPS)/apt
 	@[ -x $(VENV)/bin/python ] || /usr/bin/python3 -m venv --system-site-packages $(VENV)
-	$(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }; test $${PIPESTATUS[0]} -eq 0
+	PYTHONPATH= $(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }; test $${PIPESTATUS[0]} -eq 0
 	@touch $@
 
 $(STAMPS)/ws: $(PKG_SOURCES) $(STAMPS)/apt
