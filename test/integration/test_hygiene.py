@@ -125,7 +125,9 @@ def test_demo_listens_on_loopback_only_and_ctrl_c_leaves_nothing(tmp_path):
     run_dir = tmp_path / "run"
     home = str(run_dir / "ros")
     out = open(tmp_path / "demo.out", "w")
-    demo = subprocess.Popen([sys.executable, "-m", "apf_explorer.demo", "--marker-id", "8",
+    # -u: the test reads the demo's lines as they come; a child's stdout to a file is
+    # block-buffered unless the environment happens to set PYTHONUNBUFFERED
+    demo = subprocess.Popen([sys.executable, "-u", "-m", "apf_explorer.demo", "--marker-id", "8",
                              "--run-dir", str(run_dir)], stdout=out, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL, start_new_session=True,
                             preexec_fn=sigint_as_on_a_terminal)
@@ -167,7 +169,7 @@ def test_demo_listens_on_loopback_only_and_ctrl_c_leaves_nothing(tmp_path):
 
 def test_sigterm_to_the_sim_only_demo_leaves_nothing(tmp_path):
     out = open(tmp_path / "demo.out", "w")
-    demo = subprocess.Popen([sys.executable, "-m", "apf_explorer.demo", "--sim-only",
+    demo = subprocess.Popen([sys.executable, "-u", "-m", "apf_explorer.demo", "--sim-only",
                              "--real-time-factor", "1"], stdout=out, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL, start_new_session=True)
     try:
