@@ -37,7 +37,6 @@ _POSE = struct.Struct("<7d")              # position x y z, orientation x y z w
 _VEC3 = struct.Struct("<3d")
 _QUAT = struct.Struct("<4d")
 _COV36 = 36 * 8
-_COV9 = 9 * 8
 _SCAN_FIELDS = struct.Struct("<7fI")      # angle_min .. range_max, len(ranges)
 _TRANSFORM = struct.Struct("<7d")         # translation x y z, rotation x y z w
 
