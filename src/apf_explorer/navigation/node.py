@@ -244,7 +244,8 @@ def resolve_marker_id(get_param, stdin=None, stdout=None):
 
 
 def _yaw(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Yaw of a geometry_msgs/Quaternion (transforms.quaternion_yaw of its fields)."""
+    return quaternion_yaw((q.x, q.y, q.z, q.w))
 
 
 def _color(r, g, b, a=1.0):
