@@ -37,3 +37,21 @@ tf:
 images:
   - /camera/rgb/image_raw                   # sensor_msgs/Image rgb8 640x480, 10 Hz
   - /aruco_marker_publisher/result          # sensor_msgs/Image, detections drawn, 10 Hz
+
+# The rates [Hz, simulated] the mission's recorder takes these topics at: what the
+# analysis reads (plots and mean/max errors over minutes need no more). Their publishers
+# send the recorder one message per tick of this rate (apf_explorer.simrate.Thinning);
+# every other subscriber, a `rosbag record` of your own included, still gets every
+# message. The bag says what it holds on /mission/record_rates. The recorder's cost is
+# per message: these take it from ~1,060 to ~420 messages per simulated second.
+# mission.launch record_full_rate:=true records every message. bench/rates checks the
+# loops' full rates with a recorder of its own.
+rates:
+  /odom: 50.0                               # of 200
+  /ground_truth/odom: 50.0                  # of 100
+  /imu: 50.0                                # of 150
+  /diff_wheels/vel: 50.0                    # of 200
+  /left_wheel_velocity_controller/command: 50.0    # of 100
+  /right_wheel_velocity_controller/command: 50.0   # of 100
+  /navigation/tracking_error: 50.0          # of 100
+  /scan: 10.0                               # of 40

@@ -1,11 +1,14 @@
 # Simulator node (~params of /sim), standing in for Gazebo and its plugins.
 physics_dt: 0.001          # [s] physics step (Gazebo's 1 ms)
-clock_rate: 100.0          # [Hz sim] /clock publication: the rate of the loops that wake on it
-                           # (planner and controller 100 Hz). Every rospy and roscpp node
-                           # receives every tick, so faster costs CPU in all of them
-fine_clock_rate: 200.0     # [Hz sim] sim/fine_clock: the same time for the nodes whose loop
-                           # is faster than /clock; the odometry (200 Hz) remaps its /clock
-                           # here in mission.launch. The lockstep holds at the finer tick
+clock_rate: 20.0           # [Hz sim] /clock publication: the resolution of simulated time in
+                           # the nodes that take it from /clock (supervisor, mapper, ArUco,
+                           # paths, robot_state_publisher, rviz). Every rospy and roscpp
+                           # node receives every tick, so faster costs CPU in all of them
+control_clock_rate: 100.0  # [Hz sim] sim/control_clock: the same time for the 100 Hz loops;
+                           # the navigation (planner, controller), the fault injector and the
+                           # recorder remap their /clock here in mission.launch
+fine_clock_rate: 200.0     # [Hz sim] sim/fine_clock: the same for the 200 Hz odometry (its
+                           # /clock is remapped here). The lockstep holds at the finest tick
 synchronous_publishing: true  # send clock, sensors and ground truth from the simulator's loop
                            # (rospy queue_size None) instead of one hand-over thread per
                            # subscriber (not measured on its own: see bench/rtf); false:

@@ -13,6 +13,7 @@
   <arg name="record" default="false" doc="record a bag (topics of config/record.yaml) into the run folder"/>
   <arg name="record_images" default="false" doc="also record the camera and ArUco result images (large)"/>
   <arg name="record_tf" default="false" doc="also record /tf and /tf_static (to replay the bag in rviz; the analysis does not read them)"/>
+  <arg name="record_full_rate" default="false" doc="record every message of every topic; false: the high-rate topics at the rates of config/record.yaml's rates (what the analysis reads)"/>
   <arg name="bag" default="" doc="path of the recorded bag; empty = mission.bag in the run folder (analysed at the end: report.md and figures)"/>
   <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible, 2 twice real time"/>
   <arg name="odometry" default="imu" doc="odometry yaw source: imu (the report's) or passive (encoders only)"/>
@@ -66,6 +67,7 @@
   <!-- off by default; required: a bad schedule (one-line error) ends the launch -->
   <node if="$(eval faults != '')" pkg="apf_explorer" type="fault_injector" name="fault_injector"
         output="screen" required="true">
+    <remap from="/clock" to="/sim/control_clock"/>   <!-- its 100 Hz ticks -->
     <rosparam command="load" file="$(find apf_explorer)/config/faults.yaml"/>
     <param name="schedule" type="str" value="$(arg faults)"/>
   </node>
@@ -76,6 +78,8 @@
     <param name="record" value="$(arg record)"/>
     <param name="record_images" value="$(arg record_images)"/>
     <param name="record_tf" value="$(arg record_tf)"/>
+    <param name="record_full_rate" value="$(arg record_full_rate)"/>
+    <param name="record_clock_topic" value="/sim/control_clock"/>
     <param name="bag" type="str" value="$(arg bag)"/>
     <param name="save_map" value="$(arg mapping)"/>
   </node>

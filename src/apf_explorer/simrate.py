@@ -11,13 +11,22 @@ seconds of backlog it skips to the present and counts the skipped ticks.
 `synchronous_publisher` makes the rospy publisher that high-rate loops want: rospy's
 queued publisher (any queue_size) hands every message to one thread per subscriber,
 a thread switch and two interpreter-lock transfers per message and subscriber, which
-costs more CPU than serialising and sending it.
+costs more CPU than serialising and sending it. Its connections to the mission's
+recorder (the ``rosbag record`` that mission_supervisor starts as ``RECORDER``) may be
+thinned to the rate the analysis reads (:class:`Thinning`, config/record.yaml's
+``rates``): the recorder gets one message per tick of that rate, every other
+subscriber every message.
 """
 import math
 import socket
+import struct
 import warnings
 
 import rospy
+
+RECORDER = "mission_recorder"     # node name of the mission's rosbag record (supervisor)
+RECORDER_RATES_PARAM = "/%s/rates" % RECORDER   # JSON {topic: Hz}, set by the supervisor
+_STAMP = struct.Struct("<II")     # secs, nsecs of a Header, after the length and the seq
 
 
 class TimeJumpedBack(Exception):
@@ -70,6 +79,94 @@ class SimTicker:
         return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
 
 
+class Thinning:
+    """Which messages of a stream go to a subscriber that records it at ``rate`` [Hz]:
+    the first message of each tick of that rate in simulated time (phase-locked to
+    t = 0, as SimTicker), so a 200 Hz stream thinned to 50 Hz keeps t = 0, 0.02, ...
+    Time going backwards (a simulation reset) starts the count again. rospy-free."""
+
+    def __init__(self, rate):
+        if not rate > 0:
+            raise ValueError("rate must be > 0")
+        self.period = 1.0 / rate
+        self._last = None          # tick index of the last message let through
+
+    def due(self, t):
+        """Whether the message of simulated time ``t`` [s] goes through."""
+        index = int(math.floor(t / self.period + 1e-6))
+        if self._last is not None and index == self._last:
+            return False
+        self._last = index         # a later tick, or an earlier one after a reset
+        return True
+
+
+class _ThinnedConnection:
+    """A publisher's connection to the recorder that forwards one message per tick of a
+    :class:`Thinning`: the time is the message's header stamp (read from its bytes)
+    when it has one, else the node's simulated time. Everything else is the
+    connection's own (rospy's QueuedConnection wraps connections the same way)."""
+
+    def __init__(self, connection, rate, has_header, clock=None):
+        self._connection = connection
+        self._thinning = Thinning(rate)
+        self._has_header = has_header
+        self._clock = clock or rospy.get_time
+        self.forwarded = self.dropped = 0
+
+    def write_data(self, data):
+        if self._has_header:       # uint32 length, uint32 seq, then the stamp
+            secs, nsecs = _STAMP.unpack_from(data, 8)
+            t = secs + 1e-9 * nsecs
+        else:
+            t = self._clock()
+        if not self._thinning.due(t):
+            self.dropped += 1
+            return True
+        self.forwarded += 1
+        return self._connection.write_data(data)
+
+    def __getattr__(self, name):
+        return getattr(self._connection, name)
+
+    def __eq__(self, other):
+        if isinstance(other, _ThinnedConnection):
+            other = other._connection
+        return self._connection is other
+
+    def __hash__(self):
+        return id(self._connection)
+
+
+def recorder_rate(topic, rates):
+    """The rate [Hz] the recorder takes ``topic`` at from a {topic: Hz} table (names
+    with or without the leading '/'), or None: every message."""
+    if not isinstance(rates, dict):
+        return None
+    for name in (topic, topic.lstrip("/"), "/" + topic.lstrip("/")):
+        rate = rates.get(name)
+        if isinstance(rate, (int, float)) and not isinstance(rate, bool) and rate > 0:
+            return float(rate)
+    return None
+
+
+def _recorder_rates():
+    """The supervisor's table for the recorder (a JSON text: topic names are not
+    parameter names), or None."""
+    import json
+    text = rospy.get_param(RECORDER_RATES_PARAM, None)
+    try:
+        return json.loads(text) if isinstance(text, str) else None
+    except ValueError:
+        return None
+
+
+def is_recorder(caller_id):
+    """Whether a subscriber's caller id is the mission's recorder (roscpp may append
+    an anonymous suffix to the name it was given)."""
+    name = (caller_id or "").rsplit("/", 1)[-1]
+    return name == RECORDER or name.startswith(RECORDER + "_")
+
+
 class _NoDelay(rospy.SubscribeListener):
     """Sets TCP_NODELAY on every connection of a publisher as it is made.
 
@@ -81,8 +178,9 @@ class _NoDelay(rospy.SubscribeListener):
     lockstep (the simulator holds time until /odom and the setpoints are in) every
     such delay is wall time lost."""
 
-    def __init__(self):
+    def __init__(self, get_rates=None):
         self.publisher = None
+        self._get_rates = get_rates or _recorder_rates
 
     def peer_subscribe(self, topic_name, topic_publish, peer_publish):
         impl = getattr(self.publisher, "impl", None)
@@ -93,6 +191,25 @@ class _NoDelay(rospy.SubscribeListener):
                     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 except OSError:
                     pass                  # closed meanwhile, or not TCP
+            if not isinstance(conn, _ThinnedConnection) and \
+                    is_recorder(getattr(conn, "endpoint_id", None)):
+                self._thin(impl, conn, topic_name)
+
+    def _thin(self, impl, conn, topic_name):
+        try:
+            rate = recorder_rate(topic_name, self._get_rates())
+        except Exception:             # no master (shutting down): every message
+            rate = None
+        if rate is None:
+            return
+        has_header = getattr(getattr(self.publisher, "data_class", None), "_has_header",
+                             False)
+        thinned = _ThinnedConnection(conn, rate, has_header)
+        lock = getattr(impl, "c_lock", None)
+        if lock is None:
+            return
+        with lock:                    # rospy replaces the list, never edits it in place
+            impl.connections = [thinned if c is conn else c for c in impl.connections]
 
 
 def synchronous_publisher(name, data_class, **kwargs):
@@ -101,7 +218,8 @@ def synchronous_publisher(name, data_class, **kwargs):
     warning about the missing queue_size is silenced), with TCP_NODELAY on every
     connection (:class:`_NoDelay`). Small messages at a few hundred hertz: a
     subscriber's socket buffer holds seconds of them, so a slow reader does not block
-    the publisher; a stalled one would, once its buffer is full."""
+    the publisher; a stalled one would, once its buffer is full. A connection of the
+    mission's recorder gets the rate of RECORDER_RATES_PARAM for this topic, if any."""
     kwargs.pop("queue_size", None)
     nodelay = _NoDelay()
     with warnings.catch_warnings():

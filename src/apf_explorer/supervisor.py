@@ -71,6 +71,18 @@ def checked_record_topics(path, images=False, tf=False):
     return topics
 
 
+def checked_record_rates(path, topics):
+    """config/record.yaml's ``rates`` for the recorded ``topics`` (the others' entries
+    are dropped), checked."""
+    from apf_explorer.analysis.bag import record_rates
+    from apf_explorer.errors import UserError
+    try:
+        rates = record_rates(path)
+    except (OSError, ValueError) as err:
+        raise UserError("%s: %s" % (path, err))
+    return {t: r for t, r in rates.items() if t in topics}
+
+
 def summary_table(result):
     """Lines of the end-of-mission summary."""
     rows = [("outcome", result.get("outcome")), ("reason", result.get("reason")),
@@ -107,6 +119,12 @@ class Supervisor:
         self.record = P.checked(get, "~record", False, bool)
         self.record_images = P.checked(get, "~record_images", False, bool)
         self.record_tf = P.checked(get, "~record_tf", False, bool)
+        # the recorder's receive times are simulated time at its clock's resolution:
+        # mission.launch gives it the simulator's 100 Hz sim/control_clock ('' = /clock)
+        self.record_clock = P.checked(get, "~record_clock_topic", "", str).strip()
+        # the recorder takes the high-rate topics at record.yaml's ``rates`` (their
+        # publishers thin its connections, apf_explorer.simrate); true: every message
+        self.record_full_rate = P.checked(get, "~record_full_rate", False, bool)
         self.record_config = P.checked(get, "~record_config",
                                        os.path.join(PKG_DIR, "config", "record.yaml"), str)
         self.analyze = P.checked(get, "~analyze", True, bool)
@@ -116,6 +134,8 @@ class Supervisor:
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
         topics = (checked_record_topics(self.record_config, self.record_images, self.record_tf)
                   if self.record else [])
+        rates = ({} if self.record_full_rate or not topics
+                 else checked_record_rates(self.record_config, topics))
         from apf_explorer.errors import UserError, launched_node_name
         try:
             os.makedirs(self.run_dir, exist_ok=True)
@@ -141,8 +161,19 @@ class Supervisor:
             self.bag = os.path.abspath(os.path.expanduser(self.bag_path)) if self.bag_path \
                 else os.path.join(self.run_dir, "mission.bag")
             os.makedirs(os.path.dirname(self.bag), exist_ok=True)
+            from apf_explorer.analysis.bag import RECORD_RATES_TOPIC
+            from apf_explorer.simrate import RECORDER, RECORDER_RATES_PARAM
+            # set before the recorder connects: its publishers read it then
+            rospy.set_param(RECORDER_RATES_PARAM, json.dumps(rates, sort_keys=True))
+            # what the bag holds, in the bag (the analysis compares with these rates)
+            self._p_rates = rospy.Publisher(RECORD_RATES_TOPIC, String, queue_size=1,
+                                            latch=True)
+            self._p_rates.publish(String(json.dumps(rates, sort_keys=True)))
+            if RECORD_RATES_TOPIC not in topics:
+                topics = topics + [RECORD_RATES_TOPIC]
             self._recorder = subprocess.Popen(
-                ["rosbag", "record", "--quiet", "-O", self.bag] + topics,
+                ["rosbag", "record", "--quiet", "-O", self.bag, "__name:=" + RECORDER] + topics
+                + (["/clock:=" + self.record_clock] if self.record_clock else []),
                 stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.run_dir, "rosbag.log"), "wb"),
                 stdin=subprocess.DEVNULL, start_new_session=True)
         rospy.Subscriber("mission/status", String, self._on_status, queue_size=10)

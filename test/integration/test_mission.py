@@ -42,6 +42,7 @@ class MissionRun:
     contacts: tuple             # (first, last) /sim/contacts values
     final_xy: tuple             # ground truth at the end [m]
     log: str                    # roslaunch's log path
+    truth_count: int = 0        # /ground_truth/odom messages this test received
 
 
 def run_mission(env, run_dir, marker_id, sim_limit, **launch_args):
@@ -67,7 +68,7 @@ def run_mission(env, run_dir, marker_id, sim_limit, **launch_args):
     assert values and truth.last is not None, "no /sim/contacts or ground truth received"
     p = truth.last.pose.pose.position
     return MissionRun(json.loads(result_path.read_text()), [m.data for m in status.messages()],
-                      (values[0], values[-1]), (p.x, p.y), launch.log_path)
+                      (values[0], values[-1]), (p.x, p.y), launch.log_path, truth.count)
 
 
 def check_back_at_base_without_contact(run, sim_limit):
@@ -100,6 +101,16 @@ def test_mission_reads_the_id_in_its_room_and_returns_to_base(ros_env, tmp_path,
         report = (run_dir / 'report.md').read_text()
         assert '| Mission time' in report
         assert '`/navigation/tracking_error` is not in the bag' not in report
+        # the recorder took the high-rate topics at record.yaml's rates (its publishers
+        # thinned its connections); this test, another subscriber, got every message
+        rates = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['rates']
+        for topic, recorded, published in (('/odom', 50.0, 200.0), ('/imu', 50.0, 150.0),
+                                           ('/ground_truth/odom', 50.0, 100.0)):
+            row = rates[topic]
+            assert (row['nominal_hz'], row['published_hz']) == (recorded, published), row
+            assert abs(row['rate_hz'] / recorded - 1.0) < 0.02, (topic, row)
+        assert rates['/joint_states']['published_hz'] is None     # recorded whole
+        assert run.truth_count > 0.9 * 100.0 * r['sim_time_s'], run.truth_count
 
 
 def test_absent_id_is_not_found_after_all_rooms_and_back_at_base(ros_env, tmp_path):

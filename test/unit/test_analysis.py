@@ -541,6 +541,47 @@ def test_record_list_covers_what_the_analysis_reads():
     assert {"/camera/rgb/image_raw", "/aruco_marker_publisher/result"} <= set(with_images)
 
 
+def test_record_rates_are_checked_and_only_for_high_rate_recorded_topics(tmp_path):
+    from apf_explorer.analysis.report import NOMINAL_RATES
+    path = os.path.join(ROOT, "config", "record.yaml")
+    rates = B.record_rates(path)
+    topics = set(B.record_topics(path))
+    assert rates and set(rates) <= topics
+    for topic, hz in rates.items():     # thinned, never above what the topic carries
+        assert 0 < hz < NOMINAL_RATES[topic], topic
+    assert "/mission/status" not in rates and "/map" not in rates
+    bad = tmp_path / "record.yaml"
+    for text in ("rates: [1, 2]\n", "rates: {odom: 50}\n", "rates: {/odom: -1}\n",
+                 "rates: {/odom: true}\n"):
+        bad.write_text("topics: [/odom]\n" + text)
+        with pytest.raises(ValueError):
+            B.record_rates(str(bad))
+
+
+def test_a_thinned_bag_is_judged_against_the_rates_it_was_recorded_at(tmp_path):
+    """The mission's recorder takes /odom at 50 of its 200 Hz: the bag says so on
+    /mission/record_rates and the rate table compares with 50, naming both."""
+    b = BagBuilder()
+    String = b.T("std_msgs/msg/String")
+    b.add(0.0, "/mission/record_rates", "std_msgs/msg/String",
+          String(data=json.dumps({"/odom": 50.0})))
+    for k in range(501):
+        t = k / 50.0
+        b.add(t, "/odom", "nav_msgs/msg/Odometry", b.odometry(t, 0.01 * k, 0.0, 0.0, 0.5, 0.0))
+        b.add(t, "/imu", "sensor_msgs/msg/Imu", b.imu(t, 0.0, 0.0))   # 50 of 150: no entry
+    path = b.write(str(tmp_path / "thin.bag"))
+    out = str(tmp_path / "out")
+    report, _, (run,) = analyse([path], out=out)
+    rates = {r.topic: r for r in run.rates}
+    assert rates["/odom"].nominal == 50.0 and rates["/odom"].published == 200.0
+    assert rates["/odom"].rate == pytest.approx(50.0)
+    assert rates["/imu"].nominal == 150.0 and rates["/imu"].published is None
+    text = open(report).read()
+    assert "| 50 of 200 | 1.000 |" in text
+    assert json.load(open(os.path.join(out, "analysis.json")))["runs"][0]["rates"]["/odom"][
+        "published_hz"] == 200.0
+
+
 def test_thinning_keeps_peaks_and_order():
     from apf_explorer.analysis.figures import MAX_POINTS, thin
     t = np.arange(100001) / 200.0

@@ -75,3 +75,76 @@ def test_synchronous_publishers_set_tcp_nodelay_on_every_connection():
     finally:
         for s in (client, accepted, server):
             s.close()
+
+
+# ---- the recorder's thinned connections (config/record.yaml's rates) -----------------
+
+def test_thinning_keeps_the_first_message_of_each_tick_phase_locked():
+    from apf_explorer.simrate import Thinning
+    th = Thinning(50.0)
+    kept = [k for k in range(400) if th.due(k / 200.0)]          # 200 Hz stamps, 2 s
+    assert kept == list(range(0, 400, 4))                         # t = 0, 0.02, 0.04 ...
+    th = Thinning(50.0)
+    kept = [k for k in range(300) if th.due(k / 150.0)]           # 150 Hz: not a multiple
+    assert len(kept) == 100 and kept[:4] == [0, 3, 6, 9]
+    assert all(k / 150.0 >= i * 0.02 - 1e-9 for i, k in enumerate(kept))
+    th = Thinning(10.0)                                           # a reset: time goes back
+    assert th.due(5.0) and not th.due(5.05) and th.due(0.0) and not th.due(0.05)
+    assert th.due(0.1)
+    with pytest.raises(ValueError):
+        Thinning(0.0)
+
+
+def test_thinned_connection_reads_the_header_stamp_or_the_clock():
+    import struct
+    import types
+    from apf_explorer.simrate import _ThinnedConnection
+    sent = []
+    inner = types.SimpleNamespace(write_data=lambda d: sent.append(d) or True,
+                                  endpoint_id="/mission_recorder", fileno=lambda: 7)
+    conn = _ThinnedConnection(inner, 50.0, has_header=True)
+    for k in range(20):                     # length, seq, secs, nsecs: 200 Hz stamps
+        t = 3.0 + k * 0.005
+        secs = int(t)
+        conn.write_data(struct.pack("<IIII", 12, k, secs, int(round((t - secs) * 1e9))))
+    assert len(sent) == 5 and conn.forwarded == 5 and conn.dropped == 15
+    assert conn.endpoint_id == "/mission_recorder" and conn.fileno() == 7
+    assert conn == inner and inner in [conn]            # rospy removes it by the transport
+    now = [0.0]
+    sent.clear()
+    conn = _ThinnedConnection(inner, 50.0, has_header=False, clock=lambda: now[0])
+    for k in range(10):                     # a headerless 100 Hz topic: the node's time
+        now[0] = k * 0.01
+        conn.write_data(b"\x08\x00\x00\x00" + bytes(8))
+    assert len(sent) == 5
+
+
+def test_only_the_recorders_connections_are_thinned_at_their_topics_rate():
+    import threading
+    import types
+    from apf_explorer.simrate import (_NoDelay, _ThinnedConnection, is_recorder,
+                                      recorder_rate)
+    assert is_recorder("/mission_recorder") and is_recorder("/mission_recorder_1234_5")
+    assert not is_recorder("/record_1797") and not is_recorder("/mission_recorderx")
+    assert not is_recorder(None)
+    assert recorder_rate("/imu", {"/imu": 50}) == 50.0
+    assert recorder_rate("imu", {"/imu": 50}) == 50.0
+    assert recorder_rate("/odom", {"/imu": 50}) is None
+    assert recorder_rate("/imu", {"/imu": 0}) is None and recorder_rate("/imu", None) is None
+    conns = [types.SimpleNamespace(socket=None, endpoint_id=e, write_data=lambda d: True)
+             for e in ("/odometry", "/mission_recorder", "/record_99")]
+    impl = types.SimpleNamespace(connections=list(conns), c_lock=threading.Lock())
+    listener = _NoDelay(get_rates=lambda: {"/imu": 50.0})
+    listener.publisher = types.SimpleNamespace(impl=impl, data_class=types.SimpleNamespace(
+        _has_header=True))
+    listener.peer_subscribe("/imu", None, None)
+    kinds = [type(c).__name__ for c in impl.connections]
+    assert kinds == ["SimpleNamespace", "_ThinnedConnection", "SimpleNamespace"]
+    listener.peer_subscribe("/imu", None, None)          # a later connection: not twice
+    assert isinstance(impl.connections[1], _ThinnedConnection)
+    assert impl.connections[1]._connection is conns[1]
+    impl.connections = list(conns)
+    other = _NoDelay(get_rates=lambda: {"/odom": 50.0})
+    other.publisher = listener.publisher
+    other.peer_subscribe("/imu", None, None)             # no rate for this topic
+    assert [type(c).__name__ for c in impl.connections] == ["SimpleNamespace"] * 3

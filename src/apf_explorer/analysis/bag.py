@@ -484,6 +484,29 @@ def read_bag(path, topics=None):
                start, end)
 
 
+RECORD_RATES_TOPIC = "/mission/record_rates"   # std_msgs/String, latched: JSON {topic: Hz}
+
+
+def record_rates(config_path):
+    """config/record.yaml's ``rates``: {topic: Hz} the mission's recorder takes those
+    topics at (their publishers thin the recorder's connection to it); ValueError
+    names a bad entry."""
+    import yaml
+    with open(config_path) as fh:
+        doc = yaml.safe_load(fh) or {}
+    rates = doc.get("rates") or {}
+    if not isinstance(rates, dict):
+        raise ValueError("'rates' must map topic names to rates in Hz")
+    out = {}
+    for topic, rate in rates.items():
+        if not (isinstance(topic, str) and topic.startswith("/")) or isinstance(rate, bool) \
+                or not isinstance(rate, (int, float)) or not rate > 0:
+            raise ValueError("rates: %r: %r: expected an absolute topic name and a rate "
+                             "> 0 [Hz]" % (topic, rate))
+        out[topic] = float(rate)
+    return out
+
+
 def record_topics(config_path, images=False, tf=False):
     """The topic list of config/record.yaml: ``topics``, with ``images`` its ``images``,
     with ``tf`` its ``tf`` (the frames, for replaying the bag in rviz)."""

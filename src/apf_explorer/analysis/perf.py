@@ -455,12 +455,15 @@ class StackRun:
     """launch/mission.launch on a private master (RosEnv), simulated time from /clock.
 
     ``launch_args``: mission.launch arguments (strings). The process itself becomes a
-    rospy node (``perf_bench``) with its own time disabled: it reads /clock raw.
+    rospy node (``perf_bench``) with its own time disabled: it reads ``clock_topic`` raw
+    (/clock, 20 Hz; the simulator's sim/control_clock has the same time at 100 Hz).
     Use as a context manager; everything started is stopped at the end.
     """
 
-    def __init__(self, launch_file="mission.launch", log_dir=None, **launch_args):
+    def __init__(self, launch_file="mission.launch", log_dir=None, clock_topic="/clock",
+                 **launch_args):
         self.launch_file = launch_file
+        self.clock_topic = clock_topic
         self.launch_args = launch_args
         self.log_dir = log_dir
         self.env = None
@@ -475,7 +478,7 @@ class StackRun:
         self.env.start()
         rospy.init_node("perf_bench", anonymous=True, disable_signals=True,
                         disable_rostime=True)
-        self._clock_sub = rospy.Subscriber("/clock", rospy.AnyMsg, self._on_clock,
+        self._clock_sub = rospy.Subscriber(self.clock_topic, rospy.AnyMsg, self._on_clock,
                                            queue_size=1, tcp_nodelay=True)
         self.launch = self.env.launch(self.launch_file, **self.launch_args)
         return self

@@ -28,7 +28,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from apf_explorer.analysis import metrics as M
-from apf_explorer.analysis.bag import read_bag
+from apf_explorer.analysis.bag import RECORD_RATES_TOPIC, read_bag
 
 ODOM = "/odom"
 GROUND_TRUTH = "/ground_truth/odom"
@@ -101,8 +101,9 @@ class RateRow:
     msgtype: str
     count: int
     rate: Optional[float]
-    nominal: Optional[float]
+    nominal: Optional[float]   # the rate the bag should hold it at
     basis: str        # 'header stamps' | 'receive times' | ''
+    published: Optional[float] = None   # the topic's own rate, when recorded thinned
 
 
 @dataclass
@@ -304,18 +305,38 @@ def analyse_run(bag_path, label=None, align="none", left_joint=LEFT_JOINT,
     if status is not None and "data" in status.fields:
         run.last_status = str(status["data"][-1])
 
+    recorded = recorded_rates(bag, run.notes)
     topics = sorted(set(bag.types) | set(NEEDED))
     for topic in topics:
         s = bag.series.get(topic)
+        nominal, published = NOMINAL_RATES.get(topic), None
+        if topic in recorded:
+            nominal, published = recorded[topic], nominal
         if s is None or s.count == 0:
             if topic in NEEDED:
                 run.rates.append(RateRow(topic, bag.types.get(topic, "-"), 0, None,
-                                         NOMINAL_RATES.get(topic), ""))
+                                         nominal, "", published))
             continue
         run.rates.append(RateRow(topic, s.msgtype, s.count, M.topic_rate(s.t),
-                                 NOMINAL_RATES.get(topic),
-                                 "header stamps" if s.stamped else "receive times"))
+                                 nominal, "header stamps" if s.stamped else "receive times",
+                                 published))
     return run
+
+
+def recorded_rates(bag, notes):
+    """{topic: Hz} the mission's recorder took topics at (its latched
+    /mission/record_rates, apf_explorer.simrate.Thinning); {} for a bag without it
+    (every message recorded)."""
+    s = bag.get(RECORD_RATES_TOPIC)
+    if s is None or "data" not in s.fields or not len(s["data"]):
+        return {}
+    try:
+        rates = json.loads(str(s["data"][-1]))
+        return {str(t): float(r) for t, r in rates.items()}
+    except (ValueError, TypeError, AttributeError):
+        notes.append("%s is not a JSON {topic: Hz} table: rates compared with the "
+                     "topics' own" % RECORD_RATES_TOPIC)
+        return {}
 
 
 # --------------------------------------------------------------------------- drawing
@@ -494,7 +515,8 @@ def key_figures(run):
 
 
 def _rate_table(run):
-    lines = ["| topic | type | messages | rate [Hz] | nominal [Hz] | rate / nominal | time base |",
+    lines = ["| topic | type | messages | rate [Hz] | nominal [Hz] (recorded of published) "
+             "| rate / nominal | time base |",
              "|---|---|---:|---:|---:|---:|---|"]
     for row in run.rates:
         if row.count == 0:
@@ -502,9 +524,12 @@ def _rate_table(run):
                          % (row.topic, row.msgtype, _fmt(row.nominal, 0)))
             continue
         ratio = row.rate / row.nominal if row.rate and row.nominal else None
+        nominal = _fmt(row.nominal, 0)
+        if row.published is not None:
+            nominal += " of %s" % _fmt(row.published, 0)
         lines.append("| `%s` | %s | %d | %s | %s | %s | %s |"
                      % (row.topic, row.msgtype, row.count, _fmt(row.rate, 2),
-                        _fmt(row.nominal, 0), _fmt(ratio, 3), row.basis))
+                        nominal, _fmt(ratio, 3), row.basis))
     return lines
 
 
@@ -514,7 +539,8 @@ def _run_json(run):
         "bag": run.bag.path,
         "key_figures": {name: value for name, _, value in key_figures(run)},
         "rates": {r.topic: {"type": r.msgtype, "messages": r.count, "rate_hz": r.rate,
-                            "nominal_hz": r.nominal, "time_base": r.basis} for r in run.rates},
+                            "nominal_hz": r.nominal, "published_hz": r.published,
+                            "time_base": r.basis} for r in run.rates},
         "missing": run.missing,
         "figures": [f.file for f in run.figures],
         "notes": run.notes,

@@ -1,8 +1,9 @@
 """ROS node of the simulator: Gazebo's topics and services on top of sim.engine.Simulation.
 
 Publishes (names relative, resolved in the root namespace by launch/sim.launch):
-  clock (rosgraph_msgs/Clock) at ~clock_rate, sim/fine_clock (the same) at
-  ~fine_clock_rate for nodes that remap their /clock to it; diff_wheels/vel (std_msgs/Float32MultiArray
+  clock (rosgraph_msgs/Clock) at ~clock_rate, and the same time on sim/control_clock at
+  ~control_clock_rate and sim/fine_clock at ~fine_clock_rate for the nodes whose loops
+  are faster than /clock (they remap their /clock to one of them); diff_wheels/vel (std_msgs/Float32MultiArray
   [left, right] rad/s); joint_states; scan (hokuyo frame); imu; camera/rgb/image_raw,
   camera/rgb/camera_info, camera/depth/image_raw (only while someone subscribes);
   ground_truth/odom (p3d-like; twist in the child frame as REP 105); sim/contacts
@@ -43,6 +44,10 @@ from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
 from apf_explorer.simrate import synchronous_publisher
+
+
+# the clock topics, by the name of their rate parameter (without "_rate")
+CLOCKS = {"clock": "clock", "control_clock": "sim/control_clock", "fine_clock": "sim/fine_clock"}
 
 
 class Periodic:
@@ -125,7 +130,8 @@ class SimNode:
         camera_process = P.checked(get, "~camera_process", False, bool)
         self.camera_latency = P.checked(get, "~camera_latency", 0.005, float, minimum=0.0)
         rates = {n: _rate(get, "~" + n, d) for n, d in (
-            ("clock_rate", 100.0), ("fine_clock_rate", 200.0), ("encoder_rate", 200.0),
+            ("clock_rate", 20.0), ("control_clock_rate", 100.0), ("fine_clock_rate", 200.0),
+            ("encoder_rate", 200.0),
             ("joint_states_rate", 50.0),
             ("ground_truth_rate", 100.0), ("imu_rate", 150.0), ("scan_rate", 40.0),
             ("camera_rate", 10.0), ("contacts_rate", 10.0))}
@@ -166,7 +172,7 @@ class SimNode:
                                  slack=P.positive(get, "~lockstep_slack", 0.02),
                                  timeout=P.positive(get, "~lockstep_timeout", 2.0))
         self.timers["rtf"] = Periodic(1.0)
-        self._tick_period = min(self.timers["clock"].period, self.timers["fine_clock"].period)
+        self._tick_period = min(self.timers[n].period for n in CLOCKS)
         self.synchronous = P.checked(get, "~synchronous_publishing", True, bool)
         self._lock = threading.Lock()
         self._requests = []              # ("reset"|"pause"|"unpause", threading.Event)
@@ -210,11 +216,13 @@ class SimNode:
         # hand-overs cost more CPU than the sends (400 /clock ticks x 9 subscribers a
         # simulated second). A subscriber's socket buffer holds seconds of these.
         fast = synchronous_publisher if self.synchronous else pub
-        self.p_clock = fast("clock", Clock, queue_size=10)
-        # the same time at fine_clock_rate, for the few nodes whose loops are faster than
-        # /clock (the 200 Hz odometry remaps its /clock to it): every rospy node
-        # receives every /clock message, so /clock runs at the rate most of them need
-        self.p_fine_clock = fast("sim/fine_clock", Clock, queue_size=10)
+        # /clock and the same time at the control and fine rates, for the few nodes whose
+        # loops are faster than /clock (the 100 Hz navigation and the recorder remap
+        # their /clock to sim/control_clock, the 200 Hz odometry to sim/fine_clock): every
+        # rospy and roscpp node receives every message of its clock topic, so /clock
+        # runs at the rate most of them need
+        self.clocks = [(self.timers[n], fast(topic, Clock, queue_size=10))
+                       for n, topic in CLOCKS.items()]
         self.p_enc = fast("diff_wheels/vel", Float32MultiArray, queue_size=10)
         self.p_js = fast("joint_states", JointState, queue_size=10)
         self.p_scan = fast("scan", LaserScan, queue_size=5)
@@ -465,15 +473,12 @@ class SimNode:
                 time.sleep(0.01)
                 continue
             t = s.time
-            coarse = tm["clock"].due(t)
-            fine = tm["fine_clock"].due(t)
-            if coarse or fine:
+            due = [pub for timer, pub in self.clocks if timer.due(t)]
+            if due:
                 stamp = rospy.Time.from_sec(t)
                 self.m_clock.clock = stamp
-                if coarse:
-                    self.p_clock.publish(self.m_clock)
-                if fine:
-                    self.p_fine_clock.publish(self.m_clock)
+                for pub in due:
+                    pub.publish(self.m_clock)
                 _set_rostime(stamp)     # this node's own clock, without subscribing to it
                 if self.lockstep.topics:
                     self.lockstep.wait(t - self._tick_period, rospy.is_shutdown)
