@@ -17,7 +17,8 @@ setup(**generate_distutils_setup(
         'apf_explorer.worlds',
     ],
     package_dir={'': 'src'},
-    # the global planner compiles its A* kernel from this source at run time
-    # (navigation/global_planner.py: KERNEL_SOURCE, next to the module)
-    package_data={'apf_explorer.navigation': ['astar_kernel.c']},
+    # C kernels compiled from these sources at run time (apf_explorer.ckernel): the
+    # global planner's A* and the camera's per-pixel stage (KERNEL_SOURCE beside each)
+    package_data={'apf_explorer.navigation': ['astar_kernel.c'],
+                  'apf_explorer.sim': ['raycam_kernel.c']},
 ))

@@ -15,6 +15,9 @@ map_update_interval: 2.0       # [s sim] between /map publications (gmapping: 5;
                                #   cheap to publish here and the planner may want it fresh)
 tf_timeout: 0.5                # [s sim] wait for tf odom -> base at a scan's stamp (the odometry
                                #   lags when the CPU is busy; scans arriving meanwhile are dropped)
+tf_rate: 40.0                  # [Hz sim] /tf as this node asks the odometry for it
+                               #   (apf_explorer.simrate.request_rates; 0 = all 200 Hz): the
+                               #   lidar's rate, so the poses fall on the scans' stamps
 warn_period: 5.0               # [s] throttle of repeated warnings
 
 # -- map geometry ------------------------------------------------------------------------

@@ -20,6 +20,10 @@ warn_period: 2.0         # [s] throttle period of repeated warnings (and of the 
 odom_frame: odom         # frame of /odom's pose, of the goals and of the published setpoints
 base_frame: robot_footprint  # robot frame; the lidar's pose in it comes from tf
 tf_timeout: 10.0         # [s] to find the lidar's pose in tf at start
+odom_rate: 100.0         # [Hz sim] /odom as this node asks the odometry for it: its loops'
+                         # rate (apf_explorer.simrate.request_rates; 0 = all 200 Hz)
+tf_rate: 5.0             # [Hz sim] /tf from the odometry (only map -> odom is read here, with
+                         # each /map; robot_state_publisher's wheels come whole; 0 = all)
 seed: 0                  # random escapes (numpy generator seed)
 result_file: ""          # JSON result written at the end; "" = none (launch arg)
 

@@ -11,11 +11,17 @@ seconds of backlog it skips to the present and counts the skipped ticks.
 `synchronous_publisher` makes the rospy publisher that high-rate loops want: rospy's
 queued publisher (any queue_size) hands every message to one thread per subscriber,
 a thread switch and two interpreter-lock transfers per message and subscriber, which
-costs more CPU than serialising and sending it. Its connections to the mission's
-recorder (the ``rosbag record`` that mission_supervisor starts as ``RECORDER``) may be
-thinned to the rate the analysis reads (:class:`Thinning`, config/record.yaml's
-``rates``): the recorder gets one message per tick of that rate, every other
-subscriber every message.
+costs more CPU than serialising and sending it.
+
+A subscriber that needs fewer messages than a topic carries may ask its publishers for
+a rate: :func:`request_rates` puts ``{topic: Hz}`` in its private parameter
+``~subscribe_rates`` (a JSON text; the mission supervisor does it for the ``rosbag
+record`` it starts, with config/record.yaml's ``rates``). A synchronous publisher reads
+that parameter of each subscriber as it connects, and sends that connection one
+message per tick of the rate (:class:`Thinning`); every other subscriber gets every
+message. rospy's subscribers read every message of a connection (a callback costs
+tens of microseconds, its delivery as much again in the kernel), so a 200 Hz stream
+that a node samples at 40 Hz is cheaper thinned at its source.
 """
 import math
 import socket
@@ -24,8 +30,7 @@ import warnings
 
 import rospy
 
-RECORDER = "mission_recorder"     # node name of the mission's rosbag record (supervisor)
-RECORDER_RATES_PARAM = "/%s/rates" % RECORDER   # JSON {topic: Hz}, set by the supervisor
+SUBSCRIBE_RATES = "subscribe_rates"   # a subscriber's private parameter: JSON {topic: Hz}
 _STAMP = struct.Struct("<II")     # secs, nsecs of a Header, after the length and the seq
 
 
@@ -101,8 +106,8 @@ class Thinning:
 
 
 class _ThinnedConnection:
-    """A publisher's connection to the recorder that forwards one message per tick of a
-    :class:`Thinning`: the time is the message's header stamp (read from its bytes)
+    """A publisher's connection to a subscriber that asked for a lower rate: forwards one
+    message per tick of a :class:`Thinning`: the time is the message's header stamp (read from its bytes)
     when it has one, else the node's simulated time. Everything else is the
     connection's own (rospy's QueuedConnection wraps connections the same way)."""
 
@@ -137,8 +142,8 @@ class _ThinnedConnection:
         return id(self._connection)
 
 
-def recorder_rate(topic, rates):
-    """The rate [Hz] the recorder takes ``topic`` at from a {topic: Hz} table (names
+def requested_rate(topic, rates):
+    """The rate [Hz] a subscriber asked for ``topic`` in its {topic: Hz} table (names
     with or without the leading '/'), or None: every message."""
     if not isinstance(rates, dict):
         return None
@@ -149,22 +154,32 @@ def recorder_rate(topic, rates):
     return None
 
 
-def _recorder_rates():
-    """The supervisor's table for the recorder (a JSON text: topic names are not
-    parameter names), or None."""
+def _subscriber_rates(caller_id):
+    """A subscriber's ~subscribe_rates table, or None (also when it is not a JSON
+    object: the subscriber then gets every message)."""
     import json
-    text = rospy.get_param(RECORDER_RATES_PARAM, None)
+    text = rospy.get_param(rospy.names.ns_join(caller_id, SUBSCRIBE_RATES), None)
     try:
-        return json.loads(text) if isinstance(text, str) else None
+        table = json.loads(text) if isinstance(text, str) else None
     except ValueError:
         return None
+    return table if isinstance(table, dict) else None
 
 
-def is_recorder(caller_id):
-    """Whether a subscriber's caller id is the mission's recorder (roscpp may append
-    an anonymous suffix to the name it was given)."""
-    name = (caller_id or "").rsplit("/", 1)[-1]
-    return name == RECORDER or name.startswith(RECORDER + "_")
+def request_rates(rates, node=None):
+    """Ask the synchronous publishers of these topics for fewer messages: ``rates``
+    {topic: Hz} merged into ``node``'s (default this node's) ~subscribe_rates. Call it
+    before subscribing: a publisher reads the table as the subscriber connects."""
+    import json
+    name = rospy.names.ns_join(node or rospy.get_name(), SUBSCRIBE_RATES)
+    table = {}
+    try:
+        old = json.loads(rospy.get_param(name, "{}"))
+        table = old if isinstance(old, dict) else {}
+    except (ValueError, TypeError):
+        pass
+    table.update({t: float(r) for t, r in rates.items()})
+    rospy.set_param(name, json.dumps(table, sort_keys=True))
 
 
 class _NoDelay(rospy.SubscribeListener):
@@ -180,7 +195,7 @@ class _NoDelay(rospy.SubscribeListener):
 
     def __init__(self, get_rates=None):
         self.publisher = None
-        self._get_rates = get_rates or _recorder_rates
+        self._get_rates = get_rates or _subscriber_rates   # caller id -> table or None
 
     def peer_subscribe(self, topic_name, topic_publish, peer_publish):
         impl = getattr(self.publisher, "impl", None)
@@ -192,12 +207,19 @@ class _NoDelay(rospy.SubscribeListener):
                 except OSError:
                     pass                  # closed meanwhile, or not TCP
             if not isinstance(conn, _ThinnedConnection) and \
-                    is_recorder(getattr(conn, "endpoint_id", None)):
+                    not getattr(conn, "_apf_rate_checked", False):
                 self._thin(impl, conn, topic_name)
 
     def _thin(self, impl, conn, topic_name):
         try:
-            rate = recorder_rate(topic_name, self._get_rates())
+            conn._apf_rate_checked = True     # one parameter read per connection
+        except AttributeError:
+            pass
+        caller = getattr(conn, "endpoint_id", None)
+        if not caller:
+            return
+        try:
+            rate = requested_rate(topic_name, self._get_rates(caller))
         except Exception:             # no master (shutting down): every message
             rate = None
         if rate is None:
@@ -218,8 +240,8 @@ def synchronous_publisher(name, data_class, **kwargs):
     warning about the missing queue_size is silenced), with TCP_NODELAY on every
     connection (:class:`_NoDelay`). Small messages at a few hundred hertz: a
     subscriber's socket buffer holds seconds of them, so a slow reader does not block
-    the publisher; a stalled one would, once its buffer is full. A connection of the
-    mission's recorder gets the rate of RECORDER_RATES_PARAM for this topic, if any."""
+    the publisher; a stalled one would, once its buffer is full. A subscriber that
+    asked for a rate for this topic (:func:`request_rates`) gets that rate."""
     kwargs.pop("queue_size", None)
     nodelay = _NoDelay()
     with warnings.catch_warnings():

@@ -71,6 +71,9 @@ def checked_record_topics(path, images=False, tf=False):
     return topics
 
 
+RECORDER = "mission_recorder"   # node name of the rosbag record the supervisor starts
+
+
 def checked_record_rates(path, topics):
     """config/record.yaml's ``rates`` for the recorded ``topics`` (the others' entries
     are dropped), checked."""
@@ -125,6 +128,8 @@ class Supervisor:
         # the recorder takes the high-rate topics at record.yaml's ``rates`` (their
         # publishers thin its connections, apf_explorer.simrate); true: every message
         self.record_full_rate = P.checked(get, "~record_full_rate", False, bool)
+        # /odom for the distance driven, asked of the odometry at this rate (0: all)
+        self.odom_rate = P.checked(get, "~odom_rate", 10.0, float, minimum=0.0)
         self.record_config = P.checked(get, "~record_config",
                                        os.path.join(PKG_DIR, "config", "record.yaml"), str)
         self.analyze = P.checked(get, "~analyze", True, bool)
@@ -162,9 +167,10 @@ class Supervisor:
                 else os.path.join(self.run_dir, "mission.bag")
             os.makedirs(os.path.dirname(self.bag), exist_ok=True)
             from apf_explorer.analysis.bag import RECORD_RATES_TOPIC
-            from apf_explorer.simrate import RECORDER, RECORDER_RATES_PARAM
+            from apf_explorer.simrate import SUBSCRIBE_RATES
             # set before the recorder connects: its publishers read it then
-            rospy.set_param(RECORDER_RATES_PARAM, json.dumps(rates, sort_keys=True))
+            rospy.set_param("/%s/%s" % (RECORDER, SUBSCRIBE_RATES),
+                            json.dumps(rates, sort_keys=True))
             # what the bag holds, in the bag (the analysis compares with these rates)
             self._p_rates = rospy.Publisher(RECORD_RATES_TOPIC, String, queue_size=1,
                                             latch=True)
@@ -180,6 +186,9 @@ class Supervisor:
         rospy.Subscriber("mission/result", String, self._on_result, queue_size=1)
         # /odom at 200 Hz for the distance driven: only its position is read, from the
         # bytes (apf_explorer.rawmsg), the message is not deserialised whole
+        if self.odom_rate > 0:
+            from apf_explorer.simrate import request_rates
+            request_rates({rospy.resolve_name("odom"): self.odom_rate})
         rospy.Subscriber("odom", rospy.AnyMsg, self._on_odom, queue_size=50)
         rospy.Subscriber("sim/real_time_factor", Float64, self._on_rtf, queue_size=2)
         rospy.Subscriber("sim/contacts", UInt32, self._on_contacts, queue_size=2)

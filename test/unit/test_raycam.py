@@ -281,3 +281,27 @@ def test_simulation_builds_its_camera_on_the_first_frame(monkeypatch, tmp_path):
         assert float(depth[240, 320]) == pytest.approx(3.489 - 0.5 - 0.2, abs=0.03)
     finally:
         sim.close()
+
+
+@pytest.mark.parametrize("world_file", ["rooms.world", "trap.world", "empty.world"])
+def test_the_c_kernel_paints_the_numpy_version_bit_for_bit(world_file):
+    """raycam_kernel.c is the per-pixel stage of the numpy renderer: the same image and
+    depth to the bit (also NaN where nothing is drawn), with cylinders, pitch and the
+    ground only."""
+    world = load_world(os.path.join(ROOT, "worlds", world_file))
+    camera = CameraModel(640, 480, 1.047, 0.1, 20.0)
+    fast = raycam.RayCamera(world, camera)
+    if not fast.use_kernel:
+        pytest.skip("no C compiler: the numpy version is the only one")
+    slow = raycam.RayCamera(world, camera, use_kernel=False)
+    rng = np.random.default_rng(11)
+    drawn = 0
+    for _ in range(12):
+        eye = (rng.uniform(-9, 9), rng.uniform(-9, 9), 0.3)
+        yaw, pitch = rng.uniform(-math.pi, math.pi), rng.uniform(-0.02, 0.02)
+        rgb_a, depth_a = fast.render(eye, yaw, pitch)
+        rgb_b, depth_b = slow.render(eye, yaw, pitch)
+        assert np.array_equal(rgb_a, rgb_b)
+        assert np.array_equal(depth_a, depth_b, equal_nan=True)
+        drawn += int(np.isfinite(depth_a).sum())
+    assert drawn > 0

@@ -119,32 +119,35 @@ def test_thinned_connection_reads_the_header_stamp_or_the_clock():
     assert len(sent) == 5
 
 
-def test_only_the_recorders_connections_are_thinned_at_their_topics_rate():
+def test_only_subscribers_that_asked_are_thinned_at_their_rate_for_the_topic():
     import threading
     import types
-    from apf_explorer.simrate import (_NoDelay, _ThinnedConnection, is_recorder,
-                                      recorder_rate)
-    assert is_recorder("/mission_recorder") and is_recorder("/mission_recorder_1234_5")
-    assert not is_recorder("/record_1797") and not is_recorder("/mission_recorderx")
-    assert not is_recorder(None)
-    assert recorder_rate("/imu", {"/imu": 50}) == 50.0
-    assert recorder_rate("imu", {"/imu": 50}) == 50.0
-    assert recorder_rate("/odom", {"/imu": 50}) is None
-    assert recorder_rate("/imu", {"/imu": 0}) is None and recorder_rate("/imu", None) is None
+    from apf_explorer.simrate import _NoDelay, _ThinnedConnection, requested_rate
+    assert requested_rate("/imu", {"/imu": 50}) == 50.0
+    assert requested_rate("imu", {"/imu": 50}) == 50.0
+    assert requested_rate("/imu", {"imu": 50}) == 50.0
+    assert requested_rate("/odom", {"/imu": 50}) is None
+    assert requested_rate("/imu", {"/imu": 0}) is None
+    assert requested_rate("/imu", {"/imu": True}) is None
+    assert requested_rate("/imu", None) is None
     conns = [types.SimpleNamespace(socket=None, endpoint_id=e, write_data=lambda d: True)
              for e in ("/odometry", "/mission_recorder", "/record_99")]
+    tables = {"/mission_recorder": {"/imu": 50.0}, "/odometry": {"/odom": 10.0}}
+    asked = []
+
+    def rates(caller):
+        asked.append(caller)
+        return tables.get(caller)
+
     impl = types.SimpleNamespace(connections=list(conns), c_lock=threading.Lock())
-    listener = _NoDelay(get_rates=lambda: {"/imu": 50.0})
+    listener = _NoDelay(get_rates=rates)
     listener.publisher = types.SimpleNamespace(impl=impl, data_class=types.SimpleNamespace(
         _has_header=True))
     listener.peer_subscribe("/imu", None, None)
     kinds = [type(c).__name__ for c in impl.connections]
     assert kinds == ["SimpleNamespace", "_ThinnedConnection", "SimpleNamespace"]
-    listener.peer_subscribe("/imu", None, None)          # a later connection: not twice
-    assert isinstance(impl.connections[1], _ThinnedConnection)
     assert impl.connections[1]._connection is conns[1]
-    impl.connections = list(conns)
-    other = _NoDelay(get_rates=lambda: {"/odom": 50.0})
-    other.publisher = listener.publisher
-    other.peer_subscribe("/imu", None, None)             # no rate for this topic
-    assert [type(c).__name__ for c in impl.connections] == ["SimpleNamespace"] * 3
+    assert impl.connections[1]._thinning.period == pytest.approx(0.02)
+    assert sorted(asked) == ["/mission_recorder", "/odometry", "/record_99"]
+    listener.peer_subscribe("/imu", None, None)   # a later connection: each read once
+    assert len(asked) == 3 and isinstance(impl.connections[1], _ThinnedConnection)

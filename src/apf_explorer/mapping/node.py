@@ -44,6 +44,7 @@ from std_msgs.msg import Float64
 from apf_explorer import params
 from apf_explorer.errors import run_main
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
+from apf_explorer.simrate import request_rates
 from apf_explorer import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError, yaw_of as rotation_yaw
@@ -72,6 +73,7 @@ def read_params(get_param):
                                                    0.05, minimum=0.0)
     p['map_update_interval'] = params.positive(get_param, '~map_update_interval', 2.0)
     p['tf_timeout'] = params.checked(get_param, '~tf_timeout', 0.5, minimum=0.0)
+    p['tf_rate'] = params.checked(get_param, '~tf_rate', 40.0, minimum=0.0)
     p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
     # map geometry
     p['delta'] = params.checked(get_param, '~delta', 0.05, minimum=0.005, maximum=1.0)
@@ -241,6 +243,8 @@ class SlamGmapping(object):
         self._tf_next = None            # [s sim] when the next map -> odom is due
         # tf as a consumer: /tf and /tf_static read raw into a small buffer (tfcache.py)
         self.tf_cache = TfCache(cache_time=TF_CACHE_TIME)
+        if cfg['tf_rate'] > 0:        # the odometry's 200 Hz tf at the scans' rate
+            request_rates({'/tf': cfg['tf_rate']})
         self.tf_listener = RawTfListener(self.tf_cache, 'slam_gmapping', self._tf_due,
                                          self.warn_period)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()

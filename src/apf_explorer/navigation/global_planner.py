@@ -29,19 +29,16 @@ intermediate attractive goals (:mod:`apf_explorer.navigation.mission`).
   ``goal_search_radius``.
 """
 import ctypes
-import hashlib
 import heapq
 import math
 import os
-import shutil
-import subprocess
-import tempfile
 import time
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
+from apf_explorer import ckernel
 from apf_explorer.params import ParamError
 
 KERNEL_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "astar_kernel.c")
@@ -220,45 +217,13 @@ def astar_python(cost, start, goal):
     return out[::-1]
 
 
-_kernel = None
-
-
-def _cache_dir():
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "apf_explorer")
-
-
 def load_kernel():
-    """The compiled A* (ctypes function), built once per source version into the user
-    cache; None when no C compiler is found or the build fails (Python is used then)."""
-    global _kernel
-    if _kernel is not None:
-        return _kernel or None
-    _kernel = False
-    try:
-        with open(KERNEL_SOURCE, "rb") as fh:
-            digest = hashlib.sha1(fh.read()).hexdigest()[:12]
-        lib_path = os.path.join(_cache_dir(), "astar_kernel_%s.so" % digest)
-        if not os.path.exists(lib_path):
-            cc = shutil.which("cc") or shutil.which("gcc")
-            if cc is None:
-                return None
-            os.makedirs(os.path.dirname(lib_path), exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".so", dir=os.path.dirname(lib_path))
-            os.close(fd)
-            subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", tmp, KERNEL_SOURCE, "-lm"],
-                           check=True, capture_output=True, timeout=60)
-            os.replace(tmp, lib_path)          # atomic: another process may build too
-        lib = ctypes.CDLL(lib_path)
-        fn = lib.astar_grid
-        fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                       ctypes.c_int, ctypes.c_float, ctypes.c_void_p,
-                       ctypes.POINTER(ctypes.c_int)]
-        _kernel = fn
-    except (OSError, subprocess.SubprocessError):
-        _kernel = False
-    return _kernel or None
+    """The compiled A* (ctypes function, apf_explorer.ckernel); None when no C compiler
+    is found or the build fails (Python is used then)."""
+    return ckernel.load(KERNEL_SOURCE, "astar_grid", ctypes.c_int,
+                        [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
+                         ctypes.c_int, ctypes.c_float, ctypes.c_void_p,
+                         ctypes.POINTER(ctypes.c_int)])
 
 
 def astar(cost, start, goal, use_kernel=True):

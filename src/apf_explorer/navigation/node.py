@@ -71,7 +71,7 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
 from apf_explorer.navigation.safety import InputWatch, control_cycle
-from apf_explorer.simrate import synchronous_publisher
+from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.transforms import quaternion_yaw
 # global fallback on /map (issue 14)
@@ -124,6 +124,10 @@ def read_params(get_param):
     p['odom_frame'] = params.frame_id(g, '~odom_frame', 'odom')
     p['base_frame'] = params.frame_id(g, '~base_frame', 'robot_footprint')
     p['tf_timeout'] = pos(g, '~tf_timeout', 10.0)
+    # the rates this node asks its publishers for (apf_explorer.simrate.request_rates;
+    # 0 = every message): /odom at its loops' rate, /tf only for map -> odom with a map
+    p['odom_rate'] = chk(g, '~odom_rate', 100.0, float, minimum=0.0)
+    p['tf_rate'] = chk(g, '~tf_rate', 5.0, float, minimum=0.0)
     p['result_file'] = chk(g, '~result_file', '', str).strip()
     p['seed'] = chk(g, '~seed', 0, int, minimum=0)
     p['viz_rate'] = pos(g, '~viz_rate', 5.0)
@@ -295,6 +299,8 @@ class NavigationNode(object):
         # tf (the laser's pose once, map -> odom with each /map) from /tf and /tf_static
         # read raw (apf_explorer.tfcache), not tf2_ros's listener deserialising all of /tf
         self._tf = TfCache(cache_time=10.0)
+        request_rates({t: r for t, r in (('/tf', cfg['tf_rate']), (rospy.resolve_name('odom'),
+                                                                    cfg['odom_rate'])) if r > 0})
         self._tf_listener = RawTfListener(self._tf, 'navigation', warn_period=self.warn_period)
         # The 100 Hz topics are sent from the threads that make them (queue_size None):
         # rospy's queued publisher hands every message to a thread per subscriber, a

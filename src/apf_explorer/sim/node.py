@@ -43,7 +43,7 @@ from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
-from apf_explorer.simrate import synchronous_publisher
+from apf_explorer.simrate import request_rates, synchronous_publisher
 
 
 # the clock topics, by the name of their rate parameter (without "_rate")
@@ -168,6 +168,9 @@ class SimNode:
         if not all(isinstance(x, str) and x for x in lock_topics):
             raise P.ParamError("parameter lockstep_topics=%r: expected a list of topic names"
                                % (lock_topics,))
+        # the rate asked of the lockstep topics' publishers (simrate.request_rates; 0 =
+        # every message): the lockstep needs a stamp per slack, not every 200 Hz /odom
+        self.lockstep_rate = P.checked(get, "~lockstep_rate", 100.0, float, minimum=0.0)
         self.lockstep = Lockstep(lock_topics,
                                  slack=P.positive(get, "~lockstep_slack", 0.02),
                                  timeout=P.positive(get, "~lockstep_timeout", 2.0))
@@ -243,6 +246,9 @@ class SimNode:
         rospy.Service("gazebo/unpause_physics", Empty, lambda _: self._request("unpause"))
         self.p_markers.publish(self._world_markers())
         rospy.Subscriber("faults/schedule", String, self._faults_cb, queue_size=1)
+        if self.lockstep_rate > 0 and self.lockstep.topics:
+            request_rates({rospy.resolve_name(t): self.lockstep_rate
+                           for t in self.lockstep.topics})
         for topic in self.lockstep.topics:
             rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb, callback_args=topic,
                              queue_size=1, tcp_nodelay=True)

@@ -53,7 +53,12 @@ percentile 10 to 12 ms, worst 13 to 16 ms; PyBullet's TinyRenderer on the same p
 the same time, median 124 to 133 ms, 90th percentile 160 to 175 ms: about 18 times
 more. Building the renderer for rooms.world: 0.17 s of CPU, the procedural textures
 made once per process (4.4 s when every wall face made its own wall texture).
+The per-pixel stage (depth, texel index and gather per pixel of each run) runs in a
+small C kernel (raycam_kernel.c, built on first use by apf_explorer.ckernel; the same
+bits as the numpy version, which runs without a compiler): idle machine, 40 random
+poses in rooms.world, 5.3-6.2 ms per frame against 6.8-7.9 ms in numpy.
 """
+import ctypes
 import functools
 import math
 import os
@@ -61,6 +66,7 @@ import os
 import cv2
 import numpy as np
 
+from apf_explorer import ckernel
 from apf_explorer.sim import textures
 from apf_explorer.sim.world import FACES, GROUND_THICKNESS, MARGIN_UV
 
@@ -219,11 +225,14 @@ class RayCamera:
     from the image centre: pass ``pybullet_principal_point(camera)`` to reproduce it.
     """
 
-    def __init__(self, world, camera, principal_point=None):
+    def __init__(self, world, camera, principal_point=None, use_kernel=True):
         reason = unsupported(world)
         if reason is not None:
             raise ValueError("the ray-cast camera cannot render this world: %s" % reason)
         self.camera = camera
+        # the per-pixel stage in C (raycam_kernel.c) when it builds; numpy otherwise
+        self.use_kernel = bool(use_kernel) and _paint_kernel() is not None
+        self._buffers = None
         w, h = camera.width, camera.height
         cx, cy = principal_point if principal_point is not None else (camera.cx, camera.cy)
         self.cx, self.cy = float(cx), float(cy)
@@ -524,22 +533,60 @@ class RayCamera:
             per_piece = np.append(values.ravel(), fill).astype(values.dtype)
             return np.repeat(np.take(per_piece, run_index), run_lengths).reshape(w, h)
 
-        depth = runs(depth_a.astype(np.float32), np.float32(np.nan))
-        depth += runs(depth_b.astype(np.float32), np.float32(0.0)) * self._inv_slope_row
-        ty = runs(v0.astype(np.float32), np.float32(0.0))
-        ty += runs(v1.astype(np.float32), np.float32(0.0)) * self._slope_row
-        index = runs(base.astype(np.int32), np.int32(self._bg_offset))
-        index += ty.astype(np.int32) * runs(tw.astype(np.int32), np.int32(0))
-        image = np.take(self._atlas, index, axis=0)
+        pieces = (_with_fill(depth_a, np.float32, np.nan), _with_fill(depth_b, np.float32, 0.0),
+                  _with_fill(v0, np.float32, 0.0), _with_fill(v1, np.float32, 0.0),
+                  _with_fill(base, np.int32, self._bg_offset), _with_fill(tw, np.int32, 0))
+        painted = self._paint(run_index, run_lengths, pieces, w, h) \
+            if self.use_kernel else None
+        if painted is None:
+            image, depth = self._paint_numpy(pieces, run_index, run_lengths, w, h)
+        else:
+            image, depth = painted
         if side.any():
             self._cylinder_sides(image, runs, side, gprim, sv, px, py, ez)
-        kinds = runs(special.astype(np.int8), np.int8(0))
-        sel = np.flatnonzero(kinds)
-        if sel.size:
+        sel = np.flatnonzero(runs(special.astype(np.int8), np.int8(0))) \
+            if special.any() else ()
+        if len(sel):
             self._special(image, depth, sel, kinds.ravel()[sel],
                           runs(fid.astype(np.int32), np.int32(0)).ravel()[sel], ex, ey, ez,
                           dx, dy)
         return self._finish(image, depth)
+
+    def _paint_numpy(self, pieces, run_index, run_lengths, w, h):
+        """image (atlas texels) and depth (W, H) of the runs, in numpy."""
+        depth_a, depth_b, v0, v1, base, tw = (np.take(x, run_index) for x in pieces)
+
+        def per_pixel(values):
+            return np.repeat(values, run_lengths).reshape(w, h)
+
+        depth = per_pixel(depth_a)
+        depth += per_pixel(depth_b) * self._inv_slope_row
+        ty = per_pixel(v0)
+        ty += per_pixel(v1) * self._slope_row
+        index = per_pixel(base)
+        index += ty.astype(np.int32) * per_pixel(tw)
+        return np.take(self._atlas, index, axis=0), depth
+
+    def _paint(self, run_index, run_lengths, pieces, w, h):
+        """The same with the C kernel (raycam_kernel.c); None when it refuses (an index
+        outside the atlas: numpy then raises as it always did)."""
+        fn = _paint_kernel()
+        if fn is None:
+            return None
+        run_index = np.ascontiguousarray(run_index, np.int64)
+        run_lengths = np.ascontiguousarray(run_lengths, np.int64)
+        # the same two buffers every frame (no page faults on fresh memory): _finish
+        # copies them into the frame it returns
+        if self._buffers is None:
+            self._buffers = (np.empty((w, h), self._atlas.dtype), np.empty((w, h), np.float32))
+        image, depth = self._buffers
+        inv, slope = self._inv_slope_row, self._slope_row
+        ptr = [a.ctypes.data for a in pieces]
+        status = fn(run_index.ctypes.data, run_lengths.ctypes.data, run_index.size, *ptr,
+                    inv.ctypes.data, slope.ctypes.data, w, h, self._atlas.ctypes.data,
+                    self._atlas.size, self._atlas.dtype.itemsize, image.ctypes.data,
+                    depth.ctypes.data)
+        return (image, depth) if status == 0 else None
 
     def _cylinder_sides(self, image, runs, side, gprim, sv, px, py, ez):
         """Smooth shading of cylinder sides: at the point p the normal is p - (centre, zmid),
@@ -618,6 +665,24 @@ class RayCamera:
             return cv2.cvtColor(cv2.transpose(image), cv2.COLOR_GRAY2RGB), depth
         rgba = cv2.transpose(image.view(np.int32)).view(np.uint8).reshape(depth.shape + (4,))
         return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), depth
+
+
+def _with_fill(values, dtype, fill):
+    """A per-piece attribute (W, P) flattened, with the background's value appended (the
+    runs index W * P for it), contiguous in ``dtype``."""
+    return np.ascontiguousarray(np.append(values.ravel().astype(dtype), dtype(fill)))
+
+
+KERNEL_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "raycam_kernel.c")
+
+
+def _paint_kernel():
+    """raycam_kernel.c's paint_runs (apf_explorer.ckernel), or None without a compiler."""
+    p = ctypes.c_void_p
+    i64 = ctypes.c_int64
+    return ckernel.load(KERNEL_SOURCE, "paint_runs", ctypes.c_int,
+                        [p, p, i64, p, p, p, p, p, p, p, p, i64, i64, p, i64, ctypes.c_int,
+                         p, p])
 
 
 def pybullet_principal_point(camera):
