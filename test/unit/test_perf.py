@@ -192,3 +192,17 @@ def test_reference_speed_is_a_positive_rate_and_is_printed():
     text = "\n".join(perf.format_budgets(table))
     assert "machine speed" in text and ("%.1f before" % speed) in text
     assert perf.table_json(table)["reference_speed_before_after"] == [speed, speed]
+
+
+def test_the_speed_sampler_measures_while_the_window_runs():
+    sampler = perf.SpeedSampler(period=0.02, cpu_seconds=0.002)
+    assert sampler.mean() is None
+    sampler.start()
+    time.sleep(0.3)
+    sampler.stop()
+    assert len(sampler.samples) >= 3 and sampler.mean() > 0
+    table = _table(WITHIN, machine=5.5, bench=0.5)
+    table.speed, table.speed_during = (20.0, 30.0), 12.5
+    text = "\n".join(perf.format_budgets(table))
+    assert "20.0 before, 30.0 after the window, 12.5 in it" in text
+    assert perf.table_json(table)["reference_speed_during"] == 12.5

@@ -238,6 +238,7 @@ class CostTable:
     missing: List[str] = field(default_factory=list)   # rows whose process ended
     machine_cpu: Optional[float] = None   # [s CPU] the whole machine's busy time (/proc/stat)
     speed: Optional[tuple] = None         # reference_speed() before and after the window
+    speed_during: Optional[float] = None  # its mean in the window (SpeedSampler)
     bench_cpu: Optional[float] = None     # [s CPU] the benchmark process's own
 
     @property
@@ -352,10 +353,12 @@ def format_budgets(table, budgets=BUDGETS):
         width, "real-time factor", "-" if rtf is None else "%.2f" % rtf,
         ">= %.0f" % RTF_GOAL, "yes" if rtf is not None and rtf >= RTF_GOAL else "NO"))
     if table.speed:
+        during = ("" if table.speed_during is None
+                  else ", %.1f in it (mean of samples)" % table.speed_during)
         lines.append("machine speed (reference loop, apf_explorer.analysis.perf."
-                     "reference_speed): %.1f before, %.1f after the window [million "
+                     "reference_speed): %.1f before, %.1f after the window%s [million "
                      "iterations per CPU s]; CPU figures scale with its inverse"
-                     % table.speed)
+                     % (table.speed + (during,)))
     acc = table.accounting
     if acc is not None:
         lines.append("machine accounting (/proc/stat): %.1f CPU s busy in the window; the "
@@ -409,6 +412,7 @@ def table_json(table, machine=None, extra=None):
         "bench_cpu_s": table.bench_cpu,
         "accounting": table.accounting,
         "reference_speed_before_after": list(table.speed) if table.speed else None,
+        "reference_speed_during": table.speed_during,
         "budgets": [{"group": b.group, "cpu_per_sim_s": b.cost, "budget": b.budget,
                      "met": b.ok, "rows": b.labels} for b in budget_rows(table)],
         "total_budget": TOTAL_BUDGET,
@@ -544,7 +548,12 @@ def measure(run, start, duration, wall_timeout, expected=()):
     t0, w0 = run.sim_time, time.monotonic()
     m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
-    reached = run.wait_sim(t0 + duration, wall_timeout, "end of the window")
+    sampler = SpeedSampler()
+    sampler.start()
+    try:
+        reached = run.wait_sim(t0 + duration, wall_timeout, "end of the window")
+    finally:
+        sampler.stop()
     after = snapshot(nodes)
     t1, w1 = run.sim_time, time.monotonic()
     m1, own1 = machine_busy(), time.process_time()
@@ -559,7 +568,35 @@ def measure(run, start, duration, wall_timeout, expected=()):
     table = cost_table(nodes, before, after, t1 - t0, w1 - w0)
     table.machine_cpu, table.bench_cpu = m1 - m0, own1 - own0
     table.speed = (speed0, reference_speed())
+    table.speed_during = sampler.mean()
     return table, nodes, notes
+
+
+class SpeedSampler:
+    """:func:`reference_speed` for 10 ms of CPU every ``period`` wall seconds in a thread
+    of this process, while a window runs: the machine's speed in the window, not only
+    at its ends (about 1 % of a core; counted in the benchmark's own CPU)."""
+
+    def __init__(self, period=1.0, cpu_seconds=0.01):
+        import threading
+        self.period, self.cpu_seconds = period, cpu_seconds
+        self.samples = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="speed", daemon=True)
+
+    def _run(self):
+        while not self._stop.wait(self.period):
+            self.samples.append(reference_speed(self.cpu_seconds))
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5.0)
+
+    def mean(self):
+        return sum(self.samples) / len(self.samples) if self.samples else None
 
 
 # the stack's nodes (mission.launch with mapping), for the missing-node check
