@@ -20,8 +20,12 @@ warn_period: 2.0         # [s] throttle period of repeated warnings (and of the 
 odom_frame: odom         # frame of /odom's pose, of the goals and of the published setpoints
 base_frame: robot_footprint  # robot frame; the lidar's pose in it comes from tf
 tf_timeout: 10.0         # [s] to find the lidar's pose in tf at start
-odom_rate: 100.0         # [Hz sim] /odom as this node asks the odometry for it: its loops'
-                         # rate (apf_explorer.simrate.request_rates; 0 = all 200 Hz)
+odom_rate: 0.0           # [Hz sim] /odom as this node asks the odometry for it
+                         # (apf_explorer.simrate.request_rates); 0 = every 200 Hz message.
+                         # 100 (the loops' rate) costs less, but the controller then tracks
+                         # with up to 10 ms older poses (one pair of runs of mission 8: it
+                         # read 582 one exploration step earlier, ended in 151.8 s instead
+                         # of 164.7 s and skidded more: odometry error 0.093 against 0.063)
 tf_rate: 5.0             # [Hz sim] /tf from the odometry (only map -> odom is read here, with
                          # each /map; robot_state_publisher's wheels come whole; 0 = all)
 seed: 0                  # random escapes (numpy generator seed)

@@ -1,12 +1,11 @@
 # Simulator node (~params of /sim), standing in for Gazebo and its plugins.
 physics_dt: 0.001          # [s] physics step (Gazebo's 1 ms)
-clock_rate: 20.0           # [Hz sim] /clock publication: the resolution of simulated time in
-                           # the nodes that take it from /clock (supervisor, mapper, ArUco,
-                           # paths, robot_state_publisher, rviz). Every rospy and roscpp
-                           # node receives every tick, so faster costs CPU in all of them
-control_clock_rate: 100.0  # [Hz sim] sim/control_clock: the same time for the 100 Hz loops;
-                           # the navigation (planner, controller), the fault injector and the
-                           # recorder remap their /clock here in mission.launch
+clock_rate: 100.0          # [Hz sim] /clock publication: the rate of the loops that wake on it
+                           # (planner and controller 100 Hz), the recorder's and rviz's time
+coarse_clock_rate: 20.0    # [Hz sim] sim/coarse_clock: the same time for the nodes that need
+                           # no more (mission.launch remaps the /clock of the ArUco node, the
+                           # mapper, robot_state_publisher, paths and supervisor here): every
+                           # node receives every tick of its clock, which costs CPU in each
 fine_clock_rate: 200.0     # [Hz sim] sim/fine_clock: the same for the 200 Hz odometry (its
                            # /clock is remapped here). The lockstep holds at the finest tick
 synchronous_publishing: true  # send clock, sensors and ground truth from the simulator's loop

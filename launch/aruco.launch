@@ -17,10 +17,13 @@
   <arg name="config" default="$(find apf_explorer)/config/aruco.yaml"
        doc="detector parameters file"/>
   <arg name="use_sim_time" default="true" doc="run on simulated time (/clock from the simulator)"/>
+  <arg name="clock_topic" default="/sim/coarse_clock"
+       doc="the topic the node takes simulated time from: the simulator's /sim/coarse_clock (20 Hz, all this node needs; /clock runs at 100 Hz), or /clock with another time source (rosbag play --clock, another simulator)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
   <node pkg="apf_explorer" type="aruco_marker_publisher" name="aruco_marker_publisher" output="screen">
+    <remap from="/clock" to="$(arg clock_topic)"/>
     <rosparam command="load" file="$(arg config)"/>
     <remap from="image" to="$(arg image)"/>
     <remap from="camera_info" to="$(arg camera_info)"/>

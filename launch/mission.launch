@@ -62,24 +62,26 @@
     <arg name="result_file" value="$(eval result_file if result_file else (run_dir + '/navigation_result.json' if run_dir else ''))"/>
   </include>
 
-  <node pkg="apf_explorer" type="path_publisher" name="path_publisher"/>
+  <!-- the simulator's 20 Hz /sim/coarse_clock is all these two need (/clock: 100 Hz) -->
+  <node pkg="apf_explorer" type="path_publisher" name="path_publisher">
+    <remap from="/clock" to="/sim/coarse_clock"/>
+  </node>
 
   <!-- off by default; required: a bad schedule (one-line error) ends the launch -->
   <node if="$(eval faults != '')" pkg="apf_explorer" type="fault_injector" name="fault_injector"
         output="screen" required="true">
-    <remap from="/clock" to="/sim/control_clock"/>   <!-- its 100 Hz ticks -->
     <rosparam command="load" file="$(find apf_explorer)/config/faults.yaml"/>
     <param name="schedule" type="str" value="$(arg faults)"/>
   </node>
 
   <node pkg="apf_explorer" type="mission_supervisor" name="mission_supervisor" output="screen"
         required="true">
+    <remap from="/clock" to="/sim/coarse_clock"/>
     <param name="run_dir" type="str" value="$(arg run_dir)"/>
     <param name="record" value="$(arg record)"/>
     <param name="record_images" value="$(arg record_images)"/>
     <param name="record_tf" value="$(arg record_tf)"/>
     <param name="record_full_rate" value="$(arg record_full_rate)"/>
-    <param name="record_clock_topic" value="/sim/control_clock"/>
     <param name="bag" type="str" value="$(arg bag)"/>
     <param name="save_map" value="$(arg mapping)"/>
   </node>

@@ -12,12 +12,9 @@
   <arg name="seed" default="0" doc="seed of the random local-minimum escapes"/>
   <arg name="config" default="$(find apf_explorer)/config/navigation.yaml" doc="parameters file"/>
   <arg name="required" default="true" doc="end the whole launch when the mission ends"/>
-  <arg name="clock_topic" default="/sim/control_clock"
-       doc="the topic the node takes simulated time from: the simulator's /sim/control_clock (100 Hz, the planner's and controller's rate; its /clock runs at the 20 Hz the other nodes need), or /clock with another time source"/>
 
   <node pkg="apf_explorer" type="navigation" name="mobile_navigation_node" output="screen"
         required="$(arg required)">
-    <remap from="/clock" to="$(arg clock_topic)"/>
     <rosparam command="load" file="$(arg config)"/>
     <param name="marker_id" type="str" value="$(arg marker_id)"/>
     <param name="profile" type="str" value="$(arg profile)"/>

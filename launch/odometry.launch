@@ -13,7 +13,7 @@
        doc="run on simulated time (/clock from the simulator)"/>
 
   <arg name="clock_topic" default="/sim/fine_clock"
-       doc="the topic the node takes simulated time from: the simulator's /sim/fine_clock (200 Hz; its /clock runs at the 20 Hz most nodes need), or /clock with another time source (rosbag play --clock, another simulator)"/>
+       doc="the topic the node takes simulated time from: the simulator's /sim/fine_clock (200 Hz; its /clock runs at the 100 Hz of the navigation's loops), or /clock with another time source (rosbag play --clock, another simulator)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 

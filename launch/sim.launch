@@ -18,6 +18,7 @@
   <include file="$(find apf_explorer)/launch/robot_description.launch"/>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
+    <remap from="/clock" to="/sim/coarse_clock"/>   <!-- 20 Hz: its stamps come with /joint_states -->
     <param name="publish_frequency" value="50.0"/>
   </node>
 

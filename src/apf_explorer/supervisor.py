@@ -123,7 +123,7 @@ class Supervisor:
         self.record_images = P.checked(get, "~record_images", False, bool)
         self.record_tf = P.checked(get, "~record_tf", False, bool)
         # the recorder's receive times are simulated time at its clock's resolution:
-        # mission.launch gives it the simulator's 100 Hz sim/control_clock ('' = /clock)
+        # /clock (100 Hz) unless this names another clock topic
         self.record_clock = P.checked(get, "~record_clock_topic", "", str).strip()
         # the recorder takes the high-rate topics at record.yaml's ``rates`` (their
         # publishers thin its connections, apf_explorer.simrate); true: every message

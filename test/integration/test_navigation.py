@@ -40,8 +40,7 @@ MISSION_SIM_LIMIT = 150.0  # [s] simulated; measured ~60 s for 582
 WALL_LIMIT = 600.0         # [s] wall-clock timeout only (loaded 2-core machine)
 LATENCY_MEDIAN_LIMIT = 0.06  # [s] simulated: scan 25 ms + planner 10 ms + controller 10 ms
 CLOCK_SKEW = 0.010         # [s] a scan may reach the node before the /clock tick of its
-                           # stamp (separate connections): one period of the node's 100 Hz
-                           # clock (the simulator's sim/control_clock)
+                           # stamp (separate connections): one period of the 100 Hz /clock
 
 
 @pytest.fixture

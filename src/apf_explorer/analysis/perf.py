@@ -460,7 +460,7 @@ class StackRun:
 
     ``launch_args``: mission.launch arguments (strings). The process itself becomes a
     rospy node (``perf_bench``) with its own time disabled: it reads ``clock_topic`` raw
-    (/clock, 20 Hz; the simulator's sim/control_clock has the same time at 100 Hz).
+    (/clock by default).
     Use as a context manager; everything started is stopped at the end.
     """
 

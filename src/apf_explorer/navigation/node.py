@@ -125,8 +125,8 @@ def read_params(get_param):
     p['base_frame'] = params.frame_id(g, '~base_frame', 'robot_footprint')
     p['tf_timeout'] = pos(g, '~tf_timeout', 10.0)
     # the rates this node asks its publishers for (apf_explorer.simrate.request_rates;
-    # 0 = every message): /odom at its loops' rate, /tf only for map -> odom with a map
-    p['odom_rate'] = chk(g, '~odom_rate', 100.0, float, minimum=0.0)
+    # 0 = every message): /odom whole, /tf only for map -> odom with each map
+    p['odom_rate'] = chk(g, '~odom_rate', 0.0, float, minimum=0.0)
     p['tf_rate'] = chk(g, '~tf_rate', 5.0, float, minimum=0.0)
     p['result_file'] = chk(g, '~result_file', '', str).strip()
     p['seed'] = chk(g, '~seed', 0, int, minimum=0)

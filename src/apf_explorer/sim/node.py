@@ -1,9 +1,9 @@
 """ROS node of the simulator: Gazebo's topics and services on top of sim.engine.Simulation.
 
 Publishes (names relative, resolved in the root namespace by launch/sim.launch):
-  clock (rosgraph_msgs/Clock) at ~clock_rate, and the same time on sim/control_clock at
-  ~control_clock_rate and sim/fine_clock at ~fine_clock_rate for the nodes whose loops
-  are faster than /clock (they remap their /clock to one of them); diff_wheels/vel (std_msgs/Float32MultiArray
+  clock (rosgraph_msgs/Clock) at ~clock_rate, and the same time on sim/coarse_clock at
+  ~coarse_clock_rate for the nodes that need less (mission.launch remaps their /clock to
+  it) and on sim/fine_clock at ~fine_clock_rate for the 200 Hz odometry; diff_wheels/vel (std_msgs/Float32MultiArray
   [left, right] rad/s); joint_states; scan (hokuyo frame); imu; camera/rgb/image_raw,
   camera/rgb/camera_info, camera/depth/image_raw (only while someone subscribes);
   ground_truth/odom (p3d-like; twist in the child frame as REP 105); sim/contacts
@@ -47,7 +47,7 @@ from apf_explorer.simrate import request_rates, synchronous_publisher
 
 
 # the clock topics, by the name of their rate parameter (without "_rate")
-CLOCKS = {"clock": "clock", "control_clock": "sim/control_clock", "fine_clock": "sim/fine_clock"}
+CLOCKS = {"clock": "clock", "coarse_clock": "sim/coarse_clock", "fine_clock": "sim/fine_clock"}
 
 
 class Periodic:
@@ -130,7 +130,7 @@ class SimNode:
         camera_process = P.checked(get, "~camera_process", False, bool)
         self.camera_latency = P.checked(get, "~camera_latency", 0.005, float, minimum=0.0)
         rates = {n: _rate(get, "~" + n, d) for n, d in (
-            ("clock_rate", 20.0), ("control_clock_rate", 100.0), ("fine_clock_rate", 200.0),
+            ("clock_rate", 100.0), ("coarse_clock_rate", 20.0), ("fine_clock_rate", 200.0),
             ("encoder_rate", 200.0),
             ("joint_states_rate", 50.0),
             ("ground_truth_rate", 100.0), ("imu_rate", 150.0), ("scan_rate", 40.0),
@@ -219,11 +219,11 @@ class SimNode:
         # hand-overs cost more CPU than the sends (400 /clock ticks x 9 subscribers a
         # simulated second). A subscriber's socket buffer holds seconds of these.
         fast = synchronous_publisher if self.synchronous else pub
-        # /clock and the same time at the control and fine rates, for the few nodes whose
-        # loops are faster than /clock (the 100 Hz navigation and the recorder remap
-        # their /clock to sim/control_clock, the 200 Hz odometry to sim/fine_clock): every
-        # rospy and roscpp node receives every message of its clock topic, so /clock
-        # runs at the rate most of them need
+        # /clock (100 Hz: the navigation's loops, the recorder, rviz, anyone's node) and
+        # the same time at the coarse and fine rates: every rospy and roscpp node
+        # receives every message of its clock topic, so the nodes that need 20 Hz
+        # (ArUco, mapper, robot_state_publisher, paths, supervisor) remap their /clock
+        # to sim/coarse_clock and the 200 Hz odometry to sim/fine_clock
         self.clocks = [(self.timers[n], fast(topic, Clock, queue_size=10))
                        for n, topic in CLOCKS.items()]
         self.p_enc = fast("diff_wheels/vel", Float32MultiArray, queue_size=10)
