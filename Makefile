@@ -61,15 +61,9 @@ test: test-unit test-integration
 test-unit: setup
 	@source $(ROOT)/env.sh && python3 -m pytest -q test/unit
 
-# The failed integration tests run once more, in a new pytest process (a new private
-# master and rospy node: pytest-rerunfailures in the same process tore the session's
-# master down under the tests that followed): two dry runs on a loaded machine each
-# lost one test to a ROS subscriber connection never established (see the README's
-# Tests); a real failure fails twice.
+# One pass: a test that fails fails the suite (a rerun would hide a race).
 test-integration: setup
-	@source $(ROOT)/env.sh && { python3 -m pytest -q test/integration || { \
-	  echo "test-integration: running the failed tests once more, in a new process"; \
-	  python3 -m pytest -q --lf --lfnf=none test/integration; }; }
+	@source $(ROOT)/env.sh && python3 -m pytest -q test/integration
 
 # Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
 # goal does not stop the others, the target fails at the end. The Monte-Carlo run here is

@@ -24,6 +24,9 @@ base_frame: robot_footprint
 lockstep_topics: []
 lockstep_slack: 0.02       # [s sim] how far the simulator may run ahead of each topic
 lockstep_timeout: 2.0      # [s wall] a topic silent this long is ignored until it returns
+startup_timeout: 20.0      # [s wall] with lockstep topics, time starts once their publishers
+                           # are connected to the simulator and every subscriber of its
+                           # topics is connected, or after this long (0: at once)
 lockstep_rate: 100.0       # [Hz sim] the rate asked of those topics' publishers
                            # (apf_explorer.simrate.request_rates; 0 = every message): one
                            # stamp per 10 ms is plenty for a 20 ms slack

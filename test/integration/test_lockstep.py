@@ -1,5 +1,6 @@
-"""Integration: with lockstep on /odom the simulator holds time while the odometry node is
-stopped (SIGSTOP), and /odom keeps 200 Hz in simulated time even as fast as possible."""
+"""Integration: with lockstep on /odom the simulator starts time once the odometry is
+connected, holds time while the odometry node is stopped (SIGSTOP), and /odom keeps
+200 Hz in simulated time even as fast as possible."""
 import os
 import signal
 import subprocess
@@ -9,8 +10,7 @@ import pytest
 import rospy
 from nav_msgs.msg import Odometry
 
-from apf_explorer.testing.probe import TopicLog, rate_of, wait_sim, wait_until
-from test_sim import start_sim
+from apf_explorer.testing.probe import TopicLog, WheelCommander, rate_of, wait_sim, wait_until
 
 EMPTY = os.path.join(os.path.dirname(__file__), "..", "..", "worlds", "empty.world")
 SLACK = 0.02  # [s] config/sim.yaml lockstep_slack
@@ -23,11 +23,18 @@ def child_pid(parent, name):
 
 
 def test_lockstep_holds_time_for_a_stopped_node(ros_env):
-    sim, wheels = start_sim(ros_env, "sim_lockstep", world=EMPTY, lockstep_topics="[/odom]")
+    odom = TopicLog("/odom", Odometry)
+    sim = ros_env.launch("sim.launch", log_name="sim_lockstep.log", real_time_factor="0",
+                         world=EMPTY, lockstep_topics="[/odom]")
     odom_launch = ros_env.launch("odometry.launch", log_name="odometry_lockstep.log")
+    wheels = WheelCommander()
     try:
-        odom = TopicLog("/odom", Odometry)
-        wait_until(lambda: odom.count > 10, 60, "/odom")
+        wait_until(lambda: odom.count > 10 or sim.poll() is not None, 60, "/odom")
+        assert sim.poll() is None, open(sim.log_path).read()[-3000:]
+        # time started at once: the odometry was connected, the barrier did not time out
+        log = open(sim.log_path).read()
+        assert "every node connected after" in log and "starting time after" not in log
+        assert odom.stamps()[0] <= 0.1, odom.stamps()[:3]    # it saw time from its start
         odom.clear()
         wheels.hold(3.0, 3.0, 2.0)          # as fast as possible, driving
         stamps = odom.stamps()

@@ -171,6 +171,9 @@ class SimNode:
         # the rate asked of the lockstep topics' publishers (simrate.request_rates; 0 =
         # every message): the lockstep needs a stamp per slack, not every 200 Hz /odom
         self.lockstep_rate = P.checked(get, "~lockstep_rate", 100.0, float, minimum=0.0)
+        # with lockstep topics: time starts once their publishers are connected to the
+        # simulator and every subscriber of its topics is connected, or after this long
+        self.startup_timeout = P.checked(get, "~startup_timeout", 20.0, float, minimum=0.0)
         self.lockstep = Lockstep(lock_topics,
                                  slack=P.positive(get, "~lockstep_slack", 0.02),
                                  timeout=P.positive(get, "~lockstep_timeout", 2.0))
@@ -249,9 +252,10 @@ class SimNode:
         if self.lockstep_rate > 0 and self.lockstep.topics:
             request_rates({rospy.resolve_name(t): self.lockstep_rate
                            for t in self.lockstep.topics})
-        for topic in self.lockstep.topics:
-            rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb, callback_args=topic,
-                             queue_size=1, tcp_nodelay=True)
+        self._lock_subs = [rospy.Subscriber(topic, rospy.AnyMsg, self._lockstep_cb,
+                                            callback_args=topic, queue_size=1,
+                                            tcp_nodelay=True)
+                           for topic in self.lockstep.topics]
 
     def _lockstep_cb(self, msg, topic):
         try:
@@ -467,8 +471,50 @@ class SimNode:
                               % (self.sim.camera_renderer, ", render process" if self.renderer
                                  else "", n, 1e3 * total / n, 1e3 * worst))
 
+    def _startup_barrier(self):
+        """With lockstep topics, before time starts: wait until each lockstep topic's
+        publishers are connected to the simulator and every subscriber the master lists
+        for the simulator's topics is connected to it, at most ``startup_timeout`` wall
+        seconds. Without it a fast simulator ran seconds of simulated time while the
+        nodes were still connecting (the odometry missed the IMU for the first 5 s)."""
+        import rosgraph
+        master = rosgraph.Master(rospy.get_name())
+        me = rospy.get_name()
+        pubs = [p for p in vars(self).values() if isinstance(p, rospy.Publisher)]
+        pubs += [pub for _, pub in self.clocks]
+        deadline = time.monotonic() + self.startup_timeout
+        waiting = ["the master"]
+        while not rospy.is_shutdown() and time.monotonic() < deadline:
+            try:
+                publishers, subscribers, _ = master.getSystemState()
+            except Exception:            # noqa: BLE001 - the master is busy or gone
+                time.sleep(0.05)
+                continue
+            publishers, subscribers = dict(publishers), dict(subscribers)
+            waiting = []
+            for sub in self._lock_subs:
+                expected = len([n for n in publishers.get(sub.resolved_name, []) if n != me])
+                if expected == 0 or sub.get_num_connections() < expected:
+                    waiting.append("a publisher of %s" % sub.resolved_name)
+            for pub in pubs:
+                wanted = set(subscribers.get(pub.resolved_name, [])) - {me}
+                have = {getattr(c, "endpoint_id", None) for c in pub.impl.connections}
+                waiting += ["%s on %s" % (n, pub.resolved_name) for n in sorted(wanted - have)]
+            if not waiting:
+                return True
+            time.sleep(0.05)
+        if waiting and not rospy.is_shutdown():
+            rospy.logwarn("sim: starting time after %.0f s without: %s" % (
+                self.startup_timeout, ", ".join(waiting[:6])))
+        return False
+
     def _loop(self):
         s, tm = self.sim, self.timers
+        if self.lockstep.topics and self.startup_timeout > 0:
+            started = time.monotonic()
+            if self._startup_barrier():
+                rospy.loginfo("sim: every node connected after %.1f s: time starts"
+                              % (time.monotonic() - started))
         self._pace_origin = None
         rtf_mark = (0.0, time.monotonic())
         while not rospy.is_shutdown():
