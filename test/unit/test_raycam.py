@@ -296,8 +296,9 @@ def test_the_c_kernel_paints_the_numpy_version_bit_for_bit(world_file):
     slow = raycam.RayCamera(world, camera, use_kernel=False)
     rng = np.random.default_rng(11)
     drawn = 0
-    for _ in range(12):
-        eye = (rng.uniform(-9, 9), rng.uniform(-9, 9), 0.3)
+    for k in range(16):                # eye above the cylinders' and walls' tops too:
+        height = 0.3 if k % 2 else rng.uniform(1.2, 3.0)   # caps, tops pixel by pixel
+        eye = (rng.uniform(-9, 9), rng.uniform(-9, 9), height)
         yaw, pitch = rng.uniform(-math.pi, math.pi), rng.uniform(-0.02, 0.02)
         rgb_a, depth_a = fast.render(eye, yaw, pitch)
         rgb_b, depth_b = slow.render(eye, yaw, pitch)

@@ -544,10 +544,13 @@ class RayCamera:
             image, depth = painted
         if side.any():
             self._cylinder_sides(image, runs, side, gprim, sv, px, py, ez)
-        sel = np.flatnonzero(runs(special.astype(np.int8), np.int8(0))) \
-            if special.any() else ()
+        if special.any():                # cylinder caps, textured tops: pixel by pixel
+            kinds = runs(special.astype(np.int8), np.int8(0)).ravel()
+            sel = np.flatnonzero(kinds)
+        else:
+            kinds, sel = None, ()
         if len(sel):
-            self._special(image, depth, sel, kinds.ravel()[sel],
+            self._special(image, depth, sel, kinds[sel],
                           runs(fid.astype(np.int32), np.int32(0)).ravel()[sel], ex, ey, ez,
                           dx, dy)
         return self._finish(image, depth)
