@@ -4,7 +4,7 @@ clock_rate: 100.0          # [Hz sim] /clock publication: the rate of the loops 
                            # (planner and controller 100 Hz), the recorder's and rviz's time
 coarse_clock_rate: 20.0    # [Hz sim] sim/coarse_clock: the same time for the nodes that need
                            # no more (mission.launch remaps the /clock of the ArUco node, the
-                           # mapper, robot_state_publisher, paths and supervisor here): every
+                           # robot_state_publisher, paths and supervisor here): every
                            # node receives every tick of its clock, which costs CPU in each
 fine_clock_rate: 200.0     # [Hz sim] sim/fine_clock: the same for the 200 Hz odometry (its
                            # /clock is remapped here). The lockstep holds at the finest tick

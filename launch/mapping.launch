@@ -15,14 +15,11 @@
   <arg name="ns" default="/"
        doc="namespace of the node and of map, map_metadata, dynamic_map (a second instance, e.g. for comparisons, goes elsewhere)"/>
   <arg name="use_sim_time" default="true" doc="run on simulated time (/clock)"/>
-  <arg name="clock_topic" default="/sim/coarse_clock"
-       doc="the topic the node takes simulated time from: the simulator's /sim/coarse_clock (20 Hz, all this node needs; /clock runs at 100 Hz), or /clock with another time source (rosbag play --clock, another simulator)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
   <group ns="$(arg ns)">
   <node pkg="apf_explorer" type="slam_gmapping" name="slam_gmapping" output="screen">
-    <remap from="/clock" to="$(arg clock_topic)"/>
     <rosparam command="load" file="$(find apf_explorer)/config/mapping.yaml"/>
     <param name="base_frame" value="$(arg base_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>

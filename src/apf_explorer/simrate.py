@@ -85,9 +85,9 @@ class SimTicker:
 
 
 class Thinning:
-    """Which messages of a stream go to a subscriber that records it at ``rate`` [Hz]:
-    the first message of each tick of that rate in simulated time (phase-locked to
-    t = 0, as SimTicker), so a 200 Hz stream thinned to 50 Hz keeps t = 0, 0.02, ...
+    """Which messages of a stream go to a subscriber that asked for ``rate`` [Hz]: the
+    first message of each tick of that rate in simulated time (phase-locked to t = 0,
+    as SimTicker), so a 200 Hz stream thinned to 50 Hz keeps t = 0, 0.02, ...
     Time going backwards (a simulation reset) starts the count again. rospy-free."""
 
     def __init__(self, rate):
@@ -106,10 +106,10 @@ class Thinning:
 
 
 class _ThinnedConnection:
-    """A publisher's connection to a subscriber that asked for a lower rate: forwards one
-    message per tick of a :class:`Thinning`: the time is the message's header stamp (read from its bytes)
-    when it has one, else the node's simulated time. Everything else is the
-    connection's own (rospy's QueuedConnection wraps connections the same way)."""
+    """A publisher's connection to a subscriber that asked for a lower rate: forwards
+    one message per tick of a :class:`Thinning`, on the message's header stamp (read
+    from its bytes) when it has one, else on the node's simulated time. Everything else
+    is the connection's own (rospy's QueuedConnection wraps connections the same way)."""
 
     def __init__(self, connection, rate, has_header, clock=None):
         self._connection = connection

@@ -235,14 +235,18 @@ class TfCache:
         """:meth:`lookup`, waiting up to ``timeout`` (in the units of ``clock()``, e.g.
         simulated seconds with rospy.get_time) for the data to arrive; re-tried on every
         insert and at least every ``poll`` [s wall]. Raises what lookup raises once the
-        time is up or ``is_shutdown()``."""
-        deadline = clock() + timeout
+        time is up, when ``clock()`` goes back (a simulation reset: a deadline on the old
+        time line would hold the caller until the new one reached it) or
+        ``is_shutdown()``."""
+        start = clock()
+        deadline = start + timeout
         with self.condition:                 # re-entrant: lookup takes it again
             while True:
                 try:
                     return self.lookup(target, source, stamp_ns)
                 except TfLookupError:
-                    if clock() >= deadline or is_shutdown():
+                    now = clock()
+                    if now >= deadline or now < start or is_shutdown():
                         raise
                 self.condition.wait(poll)
 

@@ -158,6 +158,16 @@ def test_tfcache_errors_and_time_jumps():
     ticks = iter(range(100))
     with pytest.raises(ExtrapolationError):
         cache.wait_lookup("odom", "base", 5000, 3, clock=lambda: next(ticks), poll=0.001)
+    # ... and at once when the clock goes back (a reset): not until the new time line
+    # reaches the old deadline (the mapper then missed the map of the new time line)
+    times, calls = iter([6.6, 6.6, 0.05] + [0.1] * 1000), []
+
+    def clock():
+        calls.append(1)
+        return next(times)
+    with pytest.raises(ExtrapolationError):
+        cache.wait_lookup("odom", "base", 5000, 0.5, clock=clock, poll=0.001)
+    assert len(calls) == 3
     # simulated time jumped back: the edge starts a new history
     cache.insert("odom", "base", 10, (5, 0, 0, 0, 0, 0, 1))
     assert cache.lookup("odom", "base", 10)[0] == (5, 0, 0)

@@ -225,7 +225,7 @@ class SimNode:
         # /clock (100 Hz: the navigation's loops, the recorder, rviz, anyone's node) and
         # the same time at the coarse and fine rates: every rospy and roscpp node
         # receives every message of its clock topic, so the nodes that need 20 Hz
-        # (ArUco, mapper, robot_state_publisher, paths, supervisor) remap their /clock
+        # (ArUco, robot_state_publisher, paths, supervisor) remap their /clock
         # to sim/coarse_clock and the 200 Hz odometry to sim/fine_clock
         self.clocks = [(self.timers[n], fast(topic, Clock, queue_size=10))
                        for n, topic in CLOCKS.items()]
@@ -484,6 +484,7 @@ class SimNode:
         pubs += [pub for _, pub in self.clocks]
         deadline = time.monotonic() + self.startup_timeout
         waiting = ["the master"]
+        alive, dead = set(), set()
         while not rospy.is_shutdown() and time.monotonic() < deadline:
             try:
                 publishers, subscribers, _ = master.getSystemState()
@@ -497,11 +498,14 @@ class SimNode:
                 if expected == 0 or sub.get_num_connections() < expected:
                     waiting.append("a publisher of %s" % sub.resolved_name)
             for pub in pubs:
-                wanted = set(subscribers.get(pub.resolved_name, [])) - {me}
+                wanted = set(subscribers.get(pub.resolved_name, [])) - {me} - dead
                 have = {getattr(c, "endpoint_id", None) for c in pub.impl.connections}
                 waiting += ["%s on %s" % (n, pub.resolved_name) for n in sorted(wanted - have)]
             if not waiting:
                 return True
+            # a node killed earlier stays registered with the master: never wait for it
+            for name in {w.split(" on ")[0] for w in waiting if " on " in w} - alive - dead:
+                (alive if _answers(master, name) else dead).add(name)
             time.sleep(0.05)
         if waiting and not rospy.is_shutdown():
             rospy.logwarn("sim: starting time after %.0f s without: %s" % (
@@ -562,6 +566,23 @@ class SimNode:
             time.sleep(ahead)
         elif ahead < -0.5:           # far behind (slow machine): do not try to catch up
             self._pace_origin = (t, now)
+
+
+def _answers(master, name, timeout=0.5):
+    """Whether node ``name`` registered with ``master`` answers on its XML-RPC URI."""
+    import socket
+    import xmlrpc.client
+    try:
+        uri = master.lookupNode(name)
+        old = socket.getdefaulttimeout()
+        socket.setdefaulttimeout(timeout)
+        try:
+            xmlrpc.client.ServerProxy(uri).getPid(rospy.get_name())
+        finally:
+            socket.setdefaulttimeout(old)
+        return True
+    except Exception:  # noqa: BLE001 - refused, timed out, unknown: not a live node
+        return False
 
 
 def main():
