@@ -569,17 +569,19 @@ class SimNode:
 
 
 def _answers(master, name, timeout=0.5):
-    """Whether node ``name`` registered with ``master`` answers on its XML-RPC URI."""
-    import socket
+    """Whether node ``name`` registered with ``master`` answers on its XML-RPC URI
+    (within ``timeout`` seconds, on this call's connection only)."""
     import xmlrpc.client
+
+    class _Transport(xmlrpc.client.Transport):
+        def make_connection(self, host):
+            conn = super().make_connection(host)
+            conn.timeout = timeout
+            return conn
+
     try:
         uri = master.lookupNode(name)
-        old = socket.getdefaulttimeout()
-        socket.setdefaulttimeout(timeout)
-        try:
-            xmlrpc.client.ServerProxy(uri).getPid(rospy.get_name())
-        finally:
-            socket.setdefaulttimeout(old)
+        xmlrpc.client.ServerProxy(uri, transport=_Transport()).getPid(rospy.get_name())
         return True
     except Exception:  # noqa: BLE001 - refused, timed out, unknown: not a live node
         return False
