@@ -56,7 +56,8 @@ def path_length(points):
 def run_demo(real_time_factor, world):
     import rospy
     from std_msgs.msg import Float64, UInt32
-    from apf_explorer.testing.probe import TopicLog, WheelCommander, rate_of, wait_until
+    from apf_explorer.testing.probe import (PausedSpan, TopicLog, WheelCommander, rate_of,
+                                                wait_until)
 
     with RosEnv() as env:
         launch_args = {"real_time_factor": real_time_factor}
@@ -64,7 +65,9 @@ def run_demo(real_time_factor, world):
             launch_args["world"] = world
         launch = env.launch("sim.launch", **launch_args)
         rospy.init_node("apf_demo", anonymous=True, disable_signals=True)
-        logs = {topic: TopicLog(topic, _msg_class(kind)) for topic, kind, _ in TOPICS}
+        logs = {topic: TopicLog(topic, _msg_class(kind),
+                                queue_size=None if topic == "/diff_wheels/vel" else 200)
+                for topic, kind, _ in TOPICS}
         rtf = TopicLog("/sim/real_time_factor", Float64)
         contacts = TopicLog("/sim/contacts", UInt32)
         wheels = WheelCommander()
@@ -80,13 +83,14 @@ def run_demo(real_time_factor, world):
             raise UserError(errors[0]["message"] if errors else
                             "the simulator exited with status %s; see %s"
                             % (launch.returncode, launch.log_path))
-        for log in logs.values():
-            log.clear()
-        wall0, sim0 = time.monotonic(), rospy.get_time()
-        for label, left, right, duration in SCRIPT:
-            print("demo: %-10s wheels %+.1f %+.1f rad/s for %.2f s" % (label, left, right, duration))
-            wheels.hold(left, right, duration)
-        wall, sim = time.monotonic() - wall0, rospy.get_time() - sim0
+        # the encoders have no header: counted between two pauses (PausedSpan)
+        with PausedSpan(logs.values()) as span:
+            wall0, sim0 = time.monotonic(), rospy.get_time()
+            for label, left, right, duration in SCRIPT:
+                print("demo: %-10s wheels %+.1f %+.1f rad/s for %.2f s"
+                      % (label, left, right, duration))
+                wheels.hold(left, right, duration)
+            wall, sim = time.monotonic() - wall0, rospy.get_time() - sim0
         gt = [(m.pose.pose.position.x, m.pose.pose.position.y)
               for m in logs["/ground_truth/odom"].messages()]
         last = logs["/ground_truth/odom"].last
@@ -102,8 +106,8 @@ def run_demo(real_time_factor, world):
               % (rtf.last.data if rtf.last else float("nan")))
         print("  %-28s %10s %10s" % ("topic", "rate [Hz]", "nominal"))
         for topic, _, nominal in TOPICS:
-            rate = rate_of(logs[topic].stamps() if topic != "/diff_wheels/vel"
-                           else logs[topic].times())
+            rate = (rate_of(logs[topic].stamps()) if topic != "/diff_wheels/vel"
+                    else span.rate(logs[topic]))
             print("  %-28s %10s %10.0f" % (topic, "%.1f" % rate if rate else "none", nominal))
         rospy.signal_shutdown("demo done")
     return 0

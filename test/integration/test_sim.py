@@ -17,7 +17,7 @@ from std_srvs.srv import Empty
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from apf_explorer.testing.probe import TopicLog, WheelCommander, rate_of, wait_sim, wait_until
+from apf_explorer.testing.probe import PausedSpan, TopicLog, WheelCommander, rate_of, wait_sim, wait_until
 
 RATE_TOLERANCE = 0.05   # issue 2: each topic's rate within 5 % of nominal (simulated time)
 MOTION_TOLERANCE = 0.05  # issue 2: displacement and yaw rate within 5 %
@@ -66,8 +66,9 @@ TOPICS = [  # topic, type, frame, nominal rate [Hz]
 
 def test_topics_types_frames_rates(sim):
     logs = {t: TopicLog(t, kind) for t, kind, _, _ in TOPICS}
-    enc = TopicLog("/diff_wheels/vel", Float32MultiArray)
-    wait_until(lambda: all(l.count > 0 for l in logs.values()), 60, "every sensor topic")
+    enc = TopicLog("/diff_wheels/vel", Float32MultiArray, keep=False)
+    wait_until(lambda: all(l.count > 0 for l in logs.values()) and enc.count, 60,
+               "every sensor topic")
     for log in list(logs.values()) + [enc]:
         log.clear()
     wait_sim(3.0)
@@ -78,8 +79,6 @@ def test_topics_types_frames_rates(sim):
             assert {m.header.frame_id for m in msgs} == {frame}, topic
         rate = rate_of(logs[topic].stamps())
         assert rate == pytest.approx(nominal, rel=RATE_TOLERANCE), topic
-    # the encoder message has no header: its rate from receipt times in simulated time
-    assert rate_of(enc.times()) == pytest.approx(200.0, rel=RATE_TOLERANCE)
     assert len(enc.last.data) == 2
     scan = logs["/scan"].last
     assert len(scan.ranges) == 720
@@ -97,6 +96,17 @@ def test_topics_types_frames_rates(sim):
     assert list(js.name) == ["left_wheel_hinge", "right_wheel_hinge"]
     for log in list(logs.values()) + [enc]:
         log.unregister()
+
+
+def test_encoder_rate(sim):
+    """The encoder message has no header: counted between two pauses (PausedSpan)."""
+    enc = TopicLog("/diff_wheels/vel", Float32MultiArray, keep=False, queue_size=None)
+    wait_until(lambda: enc.count, 60, "encoder")
+    with PausedSpan([enc]) as span:
+        wait_sim(3.0)
+    assert span.duration >= 3.0
+    assert span.rate(enc) == pytest.approx(200.0, rel=RATE_TOLERANCE)
+    enc.unregister()
 
 
 def test_world_markers_contacts_rtf_and_static_tf(sim):

@@ -14,14 +14,14 @@ import rospy
 class TopicLog:
     """Keeps (receipt sim time [s], message) for every message on ``topic``."""
 
-    def __init__(self, topic, msg_type, keep=True):
+    def __init__(self, topic, msg_type, keep=True, queue_size=200):
         self.topic = topic
         self.keep = keep
         self.items = []
         self.count = 0
         self.last = None
         self._lock = threading.Lock()
-        self.sub = rospy.Subscriber(topic, msg_type, self._cb, queue_size=200)
+        self.sub = rospy.Subscriber(topic, msg_type, self._cb, queue_size=queue_size)
 
     def _cb(self, msg):
         t = rospy.get_time()
@@ -70,6 +70,60 @@ def wait_sim(duration, wall_timeout=None):
     wait_until(lambda: rospy.get_time() >= start + duration,
                wall_timeout or 20.0 + 10.0 * duration,
                "%.2f s of simulated time (clock at %.3f)" % (duration, rospy.get_time()))
+
+
+class PausedSpan:
+    """Counts of messages with no header, exact in simulated time.
+
+    Receipt times run behind /clock by however far this process lags a simulator that
+    runs faster than real time, so they cannot time a header-less topic. Instead the
+    simulator is paused on entering and on leaving (it publishes nothing while paused),
+    each time until ``logs`` and this process's clock are still for ``quiet`` s of wall
+    time; ``duration`` is the simulated time between the two pauses, and ``rate(log)``
+    the count ``log`` received in between divided by it. Simulation runs on afterwards.
+    """
+
+    def __init__(self, logs, quiet=0.5, service_timeout=30.0):
+        self.logs = list(logs)
+        self.quiet = quiet
+        self.service_timeout = service_timeout
+        self.duration = None
+        self._t0 = None
+
+    def _call(self, name):
+        from std_srvs.srv import Empty
+        rospy.wait_for_service(name, timeout=self.service_timeout)
+        rospy.ServiceProxy(name, Empty)()
+
+    def _drain(self):
+        last, still = None, time.monotonic()
+        while time.monotonic() - still < self.quiet:
+            now = (tuple(log.count for log in self.logs), rospy.get_time())
+            if now != last:
+                last, still = now, time.monotonic()
+            time.sleep(0.02)
+
+    def __enter__(self):
+        self._call("/gazebo/pause_physics")
+        self._drain()
+        self._t0 = rospy.get_time()
+        for log in self.logs:
+            log.clear()
+        self._call("/gazebo/unpause_physics")
+        return self
+
+    def __exit__(self, *exc):
+        self._call("/gazebo/pause_physics")
+        try:
+            self._drain()
+            self.duration = rospy.get_time() - self._t0
+        finally:
+            self._call("/gazebo/unpause_physics")
+        return False
+
+    def rate(self, log):
+        """Messages per simulated second that ``log`` received inside the span."""
+        return log.count / self.duration if self.duration and self.duration > 0 else None
 
 
 def rate_of(stamps):
