@@ -20,5 +20,5 @@ setup(**generate_distutils_setup(
     # C kernels compiled from these sources at run time (apf_explorer.ckernel): the
     # global planner's A* and the camera's per-pixel stage (KERNEL_SOURCE beside each)
     package_data={'apf_explorer.navigation': ['astar_kernel.c'],
-                  'apf_explorer.sim': ['raycam_kernel.c']},
+                  'apf_explorer.sim': ['raycam_kernel.c', 'raycast2d_kernel.c']},
 ))

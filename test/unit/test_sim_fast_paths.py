@@ -75,6 +75,33 @@ def test_lidar_culling_matches_brute_force():
         assert fast[finite] == pytest.approx(slow[finite], abs=1e-9)
 
 
+def test_lidar_kernel_gives_the_numpy_bits():
+    """raycast2d_kernel.c against the numpy version: the same distances, bit for bit, in
+    the rooms world (boxes and cylinders), from outside, inside and right against them."""
+    world = sdf.load_world(sdf.__file__.rsplit("/src/", 1)[0] + "/worlds/rooms.world")
+    fast = raycast2d.PlanarRaycaster(world)
+    slow = raycast2d.PlanarRaycaster(world, use_kernel=False)
+    if fast._kernel is None:
+        pytest.skip("no C compiler: the numpy version is the one in use")
+    rng = np.random.default_rng(11)
+    angles = np.linspace(-1.57, 1.57, 720)
+    circles = [fp for fp in fast.footprints if fp.kind == "circle"]
+    assert circles                                 # the ray-circle branch is exercised
+    origins = [(rng.uniform(-10.3, 10.3), rng.uniform(-10.3, 10.3), z)
+               for z in (0.2, 0.05, 2.5) for _ in range(15)]
+    origins += [(c.centre[0], c.centre[1], 0.2) for c in circles[:3]]   # inside a cylinder
+    origins += [(-5.0, -10.0, 0.2), (-5.0, -9.85, 0.2), (-5.0, -9.78, 0.2)]
+    hits = 0
+    for ox, oy, oz in origins:
+        yaw = rng.uniform(-math.pi, math.pi)
+        dirs = np.column_stack((np.cos(angles + yaw), np.sin(angles + yaw)))
+        a = fast.cast((ox, oy, oz), dirs, 0.1, 30.0)
+        b = slow.cast((ox, oy, oz), dirs, 0.1, 30.0)
+        assert a.tobytes() == b.tobytes(), (ox, oy, oz)
+        hits += int(np.isfinite(a).sum())
+    assert hits > 1000
+
+
 def test_matcher_field_from_sums_equals_field_from_means():
     from apf_explorer.mapping.matcher import LikelihoodField
     rng = np.random.default_rng(5)

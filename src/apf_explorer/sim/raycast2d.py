@@ -7,10 +7,20 @@ against those segments and circles at once: 720 rays in well under a millisecond
 PyBullet's rayTestBatch takes about 3 ms in the rooms world. `supports(world)` tells
 whether a world qualifies; the engine falls back to PyBullet's ray casts otherwise (and
 a parameter selects PyBullet's always).
+
+The rays-by-shapes stage runs in a small C kernel (raycast2d_kernel.c, built on first
+use by apf_explorer.ckernel) when it builds: the same bits as the numpy version, which
+runs without a compiler.
 """
+import ctypes
+import os
+
 import numpy as np
 
+from apf_explorer import ckernel
 from apf_explorer.sim import sdf
+
+KERNEL_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "raycast2d_kernel.c")
 
 UPRIGHT_TOLERANCE = 1e-6
 
@@ -45,9 +55,10 @@ class PlanarRaycaster:
     minimum range (closer than t_min), or contains the origin, keeps all its edges.
     """
 
-    def __init__(self, world):
+    def __init__(self, world, use_kernel=True):
         self.footprints = sdf.footprints_2d(world)
         self._cache = {}
+        self._kernel = _cast_kernel() if use_kernel else None
 
     def _geometry(self, z):
         key = round(z, 3)
@@ -95,29 +106,52 @@ class PlanarRaycaster:
         first obstacle with t_min <= t <= t_max; inf where there is none."""
         ox, oy, oz = origin
         seg_p, seg_e, centres, radii, seg_poly, first, convex, len2 = self._geometry(oz)
-        d = np.asarray(directions, dtype=float)
-        best = np.full(len(d), np.inf)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if len(seg_p):
-                wx, wy = seg_p[:, 0] - ox, seg_p[:, 1] - oy            # (M,)
-                ex, ey = seg_e[:, 0], seg_e[:, 1]
-                keep = self._front_segments(wx, wy, ex, ey, seg_poly, first, convex, len2,
-                                            t_min)
-                wx, wy, ex, ey = wx[keep], wy[keep], ex[keep], ey[keep]
-                dx, dy = d[:, 0:1], d[:, 1:2]                          # (N, 1)
-                denom = dx * ey - dy * ex                              # (N, M)
-                t = (wx * ey - wy * ex) / denom
-                s = (wx * dy - wy * dx) / denom
-                ok = (np.abs(denom) > 1e-12) & (s >= 0.0) & (s <= 1.0) & (t >= t_min)
-                best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
-            if len(radii):
-                cx, cy = centres[:, 0] - ox, centres[:, 1] - oy        # origin -> centre (C,)
-                b = d[:, 0:1] * cx + d[:, 1:2] * cy                    # (N, C)
-                disc = b * b - (cx * cx + cy * cy - radii * radii)
-                root = np.sqrt(disc)
-                near, far = b - root, b + root
-                t = np.where(near >= t_min, near, far)                 # from inside: the far side
-                ok = (disc >= 0.0) & (t >= t_min)
-                best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+        d = np.ascontiguousarray(directions, dtype=float)
+        if len(seg_p):
+            wx, wy = seg_p[:, 0] - ox, seg_p[:, 1] - oy            # (M,)
+            ex, ey = seg_e[:, 0], seg_e[:, 1]
+            keep = self._front_segments(wx, wy, ex, ey, seg_poly, first, convex, len2, t_min)
+            wx, wy, ex, ey = wx[keep], wy[keep], ex[keep], ey[keep]
+        else:
+            wx = wy = ex = ey = np.zeros(0)
+        cx, cy = centres[:, 0] - ox, centres[:, 1] - oy            # origin -> centre (C,)
+        if self._kernel is not None:
+            best = np.empty(len(d))
+            segs = [np.ascontiguousarray(a) for a in (wx, wy, ex, ey)]
+            circ = [np.ascontiguousarray(a) for a in (cx, cy, radii)]
+            self._kernel(len(d), d.ctypes.data, len(segs[0]), *[a.ctypes.data for a in segs],
+                         len(radii), *[a.ctypes.data for a in circ], float(t_min),
+                         best.ctypes.data)
+        else:
+            best = _cast_numpy(d, wx, wy, ex, ey, cx, cy, radii, t_min)
         best[best > t_max] = np.inf
         return best
+
+
+def _cast_numpy(d, wx, wy, ex, ey, cx, cy, radii, t_min):
+    """The rays-by-shapes stage in numpy: least t >= t_min per ray, inf where none."""
+    best = np.full(len(d), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if len(wx):
+            dx, dy = d[:, 0:1], d[:, 1:2]                              # (N, 1)
+            denom = dx * ey - dy * ex                                  # (N, M)
+            t = (wx * ey - wy * ex) / denom
+            s = (wx * dy - wy * dx) / denom
+            ok = (np.abs(denom) > 1e-12) & (s >= 0.0) & (s <= 1.0) & (t >= t_min)
+            best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+        if len(radii):
+            b = d[:, 0:1] * cx + d[:, 1:2] * cy                        # (N, C)
+            disc = b * b - (cx * cx + cy * cy - radii * radii)
+            root = np.sqrt(disc)
+            near, far = b - root, b + root
+            t = np.where(near >= t_min, near, far)                     # from inside: the far side
+            ok = (disc >= 0.0) & (t >= t_min)
+            best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+    return best
+
+
+def _cast_kernel():
+    """raycast2d_kernel.c's cast_rays (apf_explorer.ckernel), or None without a compiler."""
+    p, i64 = ctypes.c_void_p, ctypes.c_int64
+    return ckernel.load(KERNEL_SOURCE, "cast_rays", None,
+                        [i64, p, i64, p, p, p, p, i64, p, p, p, ctypes.c_double, p])
