@@ -130,6 +130,17 @@ detour_eta_0: 0.8        # [m] range of influence of the fake obstacles while a 
 detour_speed: 0.5        # [m/s] clamp of the velocity setpoint while a path is followed (the
                          #     APF's setpoint lags round the path's corners: slower, it cuts
                          #     them less); 0 = max_setpoint_speed
+# The same minimum met twice (within same_radius of an earlier one of the leg): the path
+# did not get the robot past it; the next detour trusts the path more and avoids the place.
+repeat_eta_0: 0.5        # [m] range of influence while following the path from a minimum met
+                         #     twice; <= robot_radius, the path's distance from obstacles, so
+                         #     that the APF no longer holds the robot in front of a gap the
+                         #     path leads through (trap_10, a 1.2 m gap beside room 2's door:
+                         #     with 0.8 m it oscillated there, escape after escape); 0 = detour_eta_0
+avoid_radius: 0.75       # [m] disc round a minimum met twice, costlier to plan through ...
+avoid_cost: 10.0         # [-] ... by this much per metre, per repeat (soft: the path goes round
+                         #     it where another way costs less, through it when it is the only
+                         #     way); 0 = off
 robot_radius: 0.50       # [m] cells nearer than this to an obstacle are not enterable: the
                          #     path uses gaps of 1.0 m and more, those the APF gets through
                          #     (the robot's half width is 0.225 m, its bounding circle 0.31 m;

@@ -75,6 +75,60 @@ def test_a_gap_narrower_than_the_robot_is_closed_a_wider_one_open():
         assert plan.ok == passable, (gap, plan.status)
 
 
+def two_gap_wall():
+    """8 x 6 m; a wall across at x = 4 m with a 1.4 m gap on the straight line from the
+    start to the goal (y = 2 m) and another one, 1.4 m too, 2.5 m north of it."""
+    d = empty(120, 160)
+    d[:, 80] = 100
+    d[26:54, 80] = 0                               # y 1.3 .. 2.7 m
+    d[76:104, 80] = 0                              # y 3.8 .. 5.2 m
+    return gp.GridMap(d, RES)
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+def test_a_disc_to_avoid_sends_the_path_through_the_other_gap(use_kernel):
+    grid, planner = two_gap_wall(), gp.GlobalPlanner(use_kernel=use_kernel)
+    start, goal, gap = (1.5, 2.0), (6.5, 2.0), np.array([4.0, 2.0])
+    plain = planner.plan(grid, start, goal)
+    assert plain.ok and np.hypot(*(plain.points - gap).T).min() < 0.1   # the near gap
+    disc = (gap - (0.5, 0.0), 0.75, 10.0)       # a minimum met in front of it, twice
+    plan = planner.plan(grid, start, goal, avoid=[disc])
+    assert plan.ok, plan.status
+    assert np.hypot(*(plan.points - disc[0]).T).min() > disc[1]       # round the disc ...
+    crossing = plan.points[np.argmin(np.abs(plan.points[:, 0] - 4.0))]
+    assert 3.8 < crossing[1] < 5.2                                     # ... via the far gap
+    assert plan.length > plain.length
+    # the cached cost grid is not changed by a search's discs
+    assert planner.plan(grid, start, goal).length == pytest.approx(plain.length)
+
+
+def test_a_disc_to_avoid_is_soft_the_only_way_still_passes_through_it():
+    d = empty(120, 160)
+    d[:, 80] = 100
+    d[26:54, 80] = 0                               # one gap only
+    grid, planner = gp.GridMap(d, RES), gp.GlobalPlanner()
+    disc = ((4.0, 2.0), 0.75, 10.0)
+    plan = planner.plan(grid, (1.5, 2.0), (6.5, 2.0), avoid=[disc])
+    assert plan.ok, plan.status
+    assert np.hypot(*(plan.points - disc[0]).T).min() < 0.25            # through its middle
+
+
+def test_add_discs_raises_the_cost_inside_the_disc_only_and_keeps_lethal_cells():
+    grid = two_gap_wall()
+    cost = gp.cost_grid(grid, gp.PlannerConfig())
+    out = gp.add_discs(grid, cost, [((2.0, 2.0), 0.5, 7.0), ((9.0, 9.0), 0.5, 7.0),
+                                    ((4.0, 0.5), 0.6, 7.0)])
+    r, c = grid.cell_index((2.0, 2.0))
+    assert out[r, c] == pytest.approx(cost[r, c] + 7.0)
+    r, c = grid.cell_index((2.0, 2.6))             # 0.6 m from the centre: outside
+    assert out[r, c] == cost[r, c]
+    assert np.array_equal(np.isfinite(out), np.isfinite(cost))
+    changed = np.argwhere(out != cost)
+    xy = grid.to_world(changed[:, 0], changed[:, 1])
+    assert (np.minimum(np.hypot(*(xy - (2.0, 2.0)).T), np.hypot(*(xy - (4.0, 0.5)).T))
+            <= 0.6 + RES).all()
+
+
 def test_inflation_lethal_within_the_radius_then_a_falling_cost_band():
     d = empty(40, 81)
     d[:, 40] = 100                                 # a wall along x = 2.025 m

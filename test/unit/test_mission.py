@@ -524,3 +524,105 @@ def test_oscillation_is_a_minimum_when_the_robot_stays_put_far_from_its_goal():
     moving = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k),
                                    np.array([0.05 * k, 0.0]), 8.0) for k in range(100)]
     assert not any(moving)
+
+
+# ------------------------------------------- the same minimum met twice (issue 14, trap_10)
+
+
+def two_gap_grid():
+    """8 x 6 m, a wall across at x = 4 m with two 1.4 m gaps: one on the line from the
+    start to the goal (y 1.3 .. 2.7 m), one 2.5 m north of it (y 3.8 .. 5.2 m)."""
+    from apf_explorer.navigation.global_planner import GridMap
+    d = np.zeros((120, 160), dtype=np.int8)
+    d[:, 80] = 100
+    d[26:54, 80] = 0
+    d[76:104, 80] = 0
+    return GridMap(d, 0.05)
+
+
+def hold(mission, pos, t, seconds, dt=0.01):
+    """Steps ``mission`` with the robot held still at ``pos`` (free lidar); returns t."""
+    pose = (float(pos[0]), float(pos[1]), 0.0)
+    scan = free_scan(pose)
+    for _ in range(int(round(seconds / dt))):
+        mission.step(Observation(t, pose, (0.0, 0.0), scan, (), dt))
+        t += dt
+    return t
+
+
+def crossing_y(points, x=4.025):
+    return float(points[np.argmin(np.abs(points[:, 0] - x)), 1])
+
+
+@pytest.mark.parametrize('avoid', [True, False])
+def test_a_minimum_met_twice_trusts_the_path_then_sends_later_paths_round_it(avoid):
+    rooms = [Room('behind', (6.5, 2.0), (1.0, 0.0), max_steps=0)]
+    mission, _ = fallback_mission(1, rooms, **({} if avoid else {'avoid_cost': 0.0}))
+    cfg = mission.cfg
+    assert 0.0 < cfg.repeat_eta_0 < cfg.detour_eta_0 and cfg.avoid_radius > 0.0
+    mission.set_map(two_gap_grid())
+    stuck, back = np.array([3.4, 2.0]), np.array([1.5, 2.0])   # before the near gap; 1.9 m back
+    t = hold(mission, stuck, 0.0, cfg.oscillation_window + 1.0)
+    first = mission.detour
+    assert len(mission.minima) == 1 and first is not None
+    assert 1.3 < crossing_y(first.points) < 2.7          # the near gap, the shortest way
+    assert first.eta_0 == cfg.detour_eta_0 and not first.pinned and not first.avoid
+    # the APF does not get through it: the same minimum, met again
+    t = hold(mission, stuck + (0.1, 0.05), t, cfg.oscillation_window + 1.0)
+    second = mission.detour
+    assert len(mission.minima) == 2 and second is not first
+    assert second.eta_0 == cfg.repeat_eta_0 and second.pinned     # trust the path more
+    assert len(second.avoid) == (1 if avoid else 0)
+    second_plan = second.plan
+    # from where the robot backs off to, the replanned path keeps out of the minimum's
+    # neighbourhood and takes the other gap (without the disc: the near gap again)
+    hold(mission, back, t, 0.5)
+    third = mission.detour
+    assert third is second and third.plan is not second_plan      # replanned, off the path
+    clearance = float(np.hypot(*(third.points - stuck).T).min())
+    if avoid:
+        assert clearance > cfg.avoid_radius
+        assert 3.8 < crossing_y(third.points) < 5.2
+    else:
+        assert clearance < 0.7 and 1.3 < crossing_y(third.points) < 2.7
+
+
+def test_report_profile_reads_no_repeat_handling_and_the_default_does():
+    default = navnode.read_params(yaml_store())['mission']
+    assert default['repeat_eta_0'] > 0.0 and default['avoid_radius'] > 0.0
+    assert default['avoid_cost'] > 0.0
+    gp = navnode.read_params(yaml_store())['global_planner']
+    assert default['repeat_eta_0'] <= gp['robot_radius']   # the path's distance from walls
+    assert navnode.read_params(yaml_store('report'))['mission']['global_fallback'] is False
+
+
+def test_trap_beside_a_door_met_twice_is_passed_within_a_minute():
+    """trap_10 of the 20-world trap run (room1_room2_door_U, world seed 767009): a U
+    whose back leaves a 1.2 m gap to the end of room 2's north wall, the only way in.
+    The first paths lead the APF into the gap, where the repulsion of its two sides
+    holds it (with detour_eta_0 for every detour: the same minimum met again and again,
+    a random escape, 70.9 s in the simulator); the path from the minimum met twice is
+    followed with repeat_eta_0 and gets through. The mission up to room 2."""
+    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.worlds import generator as gen
+    cfg = gen.load_config()
+    index = [v.name for v in gen.trap_variants(cfg)].index('room1_room2_door_U')
+    gw = gen.trap_world(767009, cfg, variant=index)
+    path = os.path.join(os.environ.get('TMPDIR', '/tmp'), 'trap10_%d.world' % os.getpid())
+    gen.save(gw, path)
+    try:
+        geometry = Geometry.from_world(path)
+    finally:
+        os.remove(path)
+    trap = gw.metadata['trap']
+    mission, controller = fallback_mission(trap['marker_id'], ROOMS)
+    mission.set_map(raster(geometry, -12.0, -12.0, 24.0, 24.0))
+    res = run_mission(mission, controller, geometry, t_max=130.0)
+    poses = np.array(res['poses'])
+    track = mc.Track(0.1 * np.arange(1, len(poses) + 1), poses[:, 0], poses[:, 1])
+    timing = mc.trap_timing(trap, track, mission.result()['minima'])
+    assert timing['t_start'] is not None, "the trap was not met"
+    assert timing['escape_s'] is not None and timing['escape_s'] < 60.0, timing
+    assert 'room2' in mission.rooms_visited
+    assert all(m.escape == 'global' for m in mission.minima), mission.minima
+    assert res['min_clearance'] > 0.15

@@ -23,6 +23,11 @@ intermediate attractive goals (:mod:`apf_explorer.navigation.mission`).
   kernel (``astar_kernel.c``, compiled on first use with the system's C compiler into the
   user cache, loaded with ctypes) runs it; without a compiler the same search runs in
   Python (:func:`astar_python`, also the kernel's oracle in the unit tests).
+* **Places to avoid** (``avoid`` of :meth:`GlobalPlanner.plan`): discs (centre, radius,
+  extra cost per metre) added to the costs of one search, e.g. round a local minimum the
+  robot met twice: the path leaves the disc by the shortest way and goes round it where
+  another way costs less; the cells stay enterable (a soft block: when the only way
+  passes there, the path still does).
 * A start inside the lethal band (the robot pressed near an obstacle by the APF) plans
   from the nearest enterable cell within ``start_search_radius``; a goal inside it (a
   goal near a wall) is replaced by the nearest enterable cell within
@@ -267,6 +272,29 @@ def nearest_enterable(cost, cell, radius_cells):
     return (int(rr[i] + rs), int(cc[i] + cs))
 
 
+def add_discs(grid, cost, discs):
+    """A copy of ``cost`` (the cost grid of ``grid``) with each disc's extra cost per metre
+    added to its enterable cells (lethal ones stay lethal); ``discs``: iterable of
+    (centre (x, y) [m], radius [m], extra [-])."""
+    out = np.array(cost, dtype=np.float32, copy=True)
+    h, w = out.shape
+    res = grid.resolution
+    for centre, radius, extra in discs:
+        if radius <= 0.0 or extra <= 0.0:
+            continue
+        r0, c0 = grid.to_cell(np.asarray(centre, dtype=float))
+        k = radius / res
+        rs, re = max(0, int(math.floor(r0 - k))), min(h, int(math.ceil(r0 + k)) + 1)
+        cs, ce = max(0, int(math.floor(c0 - k))), min(w, int(math.ceil(c0 + k)) + 1)
+        if rs >= re or cs >= ce:
+            continue
+        rr, cc = np.mgrid[rs:re, cs:ce]
+        inside = (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= k * k
+        win = out[rs:re, cs:ce]
+        win[inside] += np.float32(extra)        # inf + extra stays inf
+    return out
+
+
 # ----------------------------------------------------------------------------- planner
 
 
@@ -317,12 +345,16 @@ class GlobalPlanner:
         pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
         return not self.blocked(grid, pts)
 
-    def plan(self, grid, start, goal):
-        """A :class:`Plan` from ``start`` to ``goal`` (planning frame [m]) on ``grid``."""
+    def plan(self, grid, start, goal, avoid=()):
+        """A :class:`Plan` from ``start`` to ``goal`` (planning frame [m]) on ``grid``;
+        ``avoid``: (centre (x, y) [m], radius [m], extra cost per metre [-]) discs whose
+        cells cost that much more in this search (:func:`add_discs`)."""
         t0 = time.perf_counter()
         if grid is None:
             return Plan("no map")
         cost = self.costs(grid)
+        if avoid:
+            cost = add_discs(grid, cost, avoid)
         res = grid.resolution
         s = grid.cell_index(start)
         if s is None:

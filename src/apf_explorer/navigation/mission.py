@@ -59,6 +59,19 @@ followed the APF repels only from returns nearer than ``detour_eta_0`` and its s
 speed is clamped to ``detour_speed`` (the path already keeps off obstacles; the full
 range of influence would stop the robot in front of the gaps the path leads through). Without a map or
 a path, or after ``max_replans`` detours that did not get past, the escapes above run.
+
+The same minimum met twice (a minimum within ``same_radius`` of an earlier one of the
+leg) means the first path did not get the robot past it, for one of two reasons, and the
+next detour answers both: (a) the path leads through a gap the APF does not pass (its
+summed repulsion from both sides outweighs the pull toward the path: the robot oscillates
+in front of the gap); that detour repels only from returns nearer than ``repeat_eta_0``
+(the planner's ``robot_radius`` keeps the path that far from obstacles, so in the gaps
+the path uses the APF repels only what the robot comes nearer to than the path does);
+(b) the path leads back into the pocket; every later plan of the leg (that detour's
+replans, later detours) is given a disc of ``avoid_radius`` round every minimum of the
+leg met more than once, whose cells cost ``avoid_cost`` x repeats more per metre (a soft
+block: a path from outside the disc goes round it when another way costs less, and still
+through it when it is the only way; from inside it, every way out costs the same).
 """
 import math
 from dataclasses import dataclass
@@ -264,6 +277,9 @@ class MissionConfig:
     max_replans: int = 3              # failed detours on one leg before the escapes
     detour_eta_0: float = 0.0         # [m] APF range of influence on a detour; 0 = the APF's
     detour_speed: float = 0.0         # [m/s] APF setpoint speed clamp on a detour; 0 = the APF's
+    repeat_eta_0: float = 0.0         # [m] ... on a detour from a minimum met twice; 0 = detour_eta_0
+    avoid_radius: float = 0.0         # [m] a minimum met twice: its disc costs more to plan through
+    avoid_cost: float = 0.0           # [-] extra cost per metre in it, per repeat; 0 = off
     max_time: float = 900.0           # [s] simulated; beyond it the mission aborts
     marker_max_id: int = ARUCO_ORIGINAL_MAX_ID
 
@@ -364,10 +380,12 @@ class _GoTo:
 class _Detour:
     """A global path followed by the APF: its points are the attractive goals."""
 
-    def __init__(self, plan, minimum, pinned):
+    def __init__(self, plan, minimum, pinned, avoid=(), eta_0=None):
         self.set_plan(plan)
         self.minimum = np.asarray(minimum, dtype=float)  # where the APF was trapped
         self.pinned = pinned              # the same minimum met twice: follow to the goal
+        self.avoid = tuple(avoid)         # (centre, radius, cost) discs of every (re)plan
+        self.eta_0 = eta_0                # [m] APF range of influence (None: the APF's)
         self.target = self.points[-1]
 
     def set_plan(self, plan):
@@ -671,7 +689,7 @@ class Mission:
         target = act.goal if act.detour is None else self._follow(act, obs, pos)
         eta_0 = clamp = None
         if act.detour is not None:
-            eta_0 = cfg.detour_eta_0 if cfg.detour_eta_0 > 0.0 else None
+            eta_0 = act.detour.eta_0
             clamp = cfg.detour_speed if cfg.detour_speed > 0.0 else None
         step = self.planner.step(pos, obs.velocity, target, obstacles, obs.dt, eta_0, clamp)
         self.last_step = step
@@ -725,10 +743,18 @@ class Mission:
             return False
         return near < 0.5 * self.cfg.same_radius
 
-    def _plan(self, obs, pos, goal):
-        plan = self.global_planner.plan(self.grid, pos, goal)
+    def _plan(self, obs, pos, goal, avoid=()):
+        plan = self.global_planner.plan(self.grid, pos, goal, avoid)
         self.plans.append((obs.t, plan.status, plan.length, plan.seconds))
         return plan
+
+    def _repeated_discs(self):
+        """(centre, radius, extra cost) of the leg's minima met more than once."""
+        cfg = self.cfg
+        if cfg.avoid_radius <= 0.0 or cfg.avoid_cost <= 0.0:
+            return ()
+        return tuple((where.copy(), cfg.avoid_radius, cfg.avoid_cost * count)
+                     for where, count in self._leg_minima if count > 0)
 
     def _plan_detour(self, obs, act, pos, trigger, repeat):
         """On a minimum: a path to the goal on the latest map, followed by the APF
@@ -738,15 +764,17 @@ class Mission:
             return False
         if act.replans >= cfg.max_replans:
             return False
-        plan = self._plan(obs, pos, act.goal)
+        avoid = self._repeated_discs()
+        plan = self._plan(obs, pos, act.goal, avoid)
         if not plan.ok:
             return False
         act.replans += 1
         pinned = repeat > 0 or act.released
+        eta_0 = cfg.repeat_eta_0 if repeat > 0 and cfg.repeat_eta_0 > 0.0 else cfg.detour_eta_0
         self.minima.append(MinimumEvent(obs.t, (float(pos[0]), float(pos[1])),
                                         (float(act.goal[0]), float(act.goal[1])),
                                         trigger, 'global'))
-        act.detour = _Detour(plan, pos, pinned)
+        act.detour = _Detour(plan, pos, pinned, avoid, eta_0 if eta_0 > 0.0 else None)
         act.best, act.best_t = float('inf'), obs.t
         act.window = []
         act.released = False
@@ -766,7 +794,7 @@ class Mission:
         d = act.detour
         grid = self.grid
         if grid is not None and grid.stamp != d.stamp:
-            plan = self._plan(obs, pos, act.goal)   # the map changed
+            plan = self._plan(obs, pos, act.goal, d.avoid)   # the map changed
             if plan.ok:
                 d.set_plan(plan)
             else:
@@ -776,7 +804,7 @@ class Mission:
         j = d.index + int(np.argmin(np.hypot(*(pts[d.index:hi] - pos).T)))
         d.index = j
         if math.hypot(*(pts[j] - pos)) > cfg.path_deviation:
-            plan = self._plan(obs, pos, act.goal)
+            plan = self._plan(obs, pos, act.goal, d.avoid)
             if plan.ok:
                 d.set_plan(plan)
                 pts, arc = d.points, d.arc

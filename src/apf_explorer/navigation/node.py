@@ -198,7 +198,8 @@ def read_params(get_param):
     # global fallback on the map (issue 14): apf_explorer.navigation.global_planner
     m['global_fallback'] = chk(g, '~global_fallback', False, bool)
     for key, default in (('oscillation_window', 0.0), ('oscillation_distance', 0.3),
-                         ('detour_eta_0', 0.0), ('detour_speed', 0.0)):
+                         ('detour_eta_0', 0.0), ('detour_speed', 0.0), ('repeat_eta_0', 0.0),
+                         ('avoid_radius', 0.0), ('avoid_cost', 0.0)):
         m[key] = chk(g, '~' + key, default, float, minimum=0.0)
     for key, default in (('lookahead', 1.0), ('release_distance', 1.0),
                          ('path_deviation', 1.0)):
