@@ -166,18 +166,21 @@ def _subscriber_rates(caller_id):
     return table if isinstance(table, dict) else None
 
 
-def request_rates(rates, node=None):
+def request_rates(rates, node=None, replace=False):
     """Ask the synchronous publishers of these topics for fewer messages: ``rates``
-    {topic: Hz} merged into ``node``'s (default this node's) ~subscribe_rates. Call it
-    before subscribing: a publisher reads the table as the subscriber connects."""
+    {topic: Hz} merged into ``node``'s (default this node's) ~subscribe_rates, or in
+    place of it with ``replace`` (another node's table, e.g. the recorder's, must not keep
+    an earlier run's topics). Call it before subscribing: a publisher reads the table as
+    the subscriber connects."""
     import json
     name = rospy.names.ns_join(node or rospy.get_name(), SUBSCRIBE_RATES)
     table = {}
-    try:
-        old = json.loads(rospy.get_param(name, "{}"))
-        table = old if isinstance(old, dict) else {}
-    except (ValueError, TypeError):
-        pass
+    if not replace:
+        try:
+            old = json.loads(rospy.get_param(name, "{}"))
+            table = old if isinstance(old, dict) else {}
+        except (ValueError, TypeError):
+            pass
     table.update({t: float(r) for t, r in rates.items()})
     rospy.set_param(name, json.dumps(table, sort_keys=True))
 

@@ -167,10 +167,9 @@ class Supervisor:
                 else os.path.join(self.run_dir, "mission.bag")
             os.makedirs(os.path.dirname(self.bag), exist_ok=True)
             from apf_explorer.analysis.bag import RECORD_RATES_TOPIC
-            from apf_explorer.simrate import SUBSCRIBE_RATES
+            from apf_explorer.simrate import request_rates
             # set before the recorder connects: its publishers read it then
-            rospy.set_param("/%s/%s" % (RECORDER, SUBSCRIBE_RATES),
-                            json.dumps(rates, sort_keys=True))
+            request_rates(rates, node="/" + RECORDER, replace=True)
             # what the bag holds, in the bag (the analysis compares with these rates)
             self._p_rates = rospy.Publisher(RECORD_RATES_TOPIC, String, queue_size=1,
                                             latch=True)

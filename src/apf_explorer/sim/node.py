@@ -396,12 +396,13 @@ class SimNode:
         rgb, depth = self.sim.render()
         self._send_frame(stamp, rgb, depth)
 
-    def _poll_renderer(self, t=None):
-        """Publish the frame in flight when it is ready, or wait for it once simulated time
-        ``t`` reaches its deadline (stamp + camera_latency)."""
+    def _poll_renderer(self, t):
+        """Publish the frame in flight once simulated time ``t`` reaches its deadline
+        (stamp + camera_latency), waiting for it there if it is not drawn yet: never
+        earlier, so that when a frame is published does not depend on the machine."""
         if self.renderer is None or self.renderer.pending is None:
             return
-        if self.renderer.ready() or (t is not None and t + 1e-9 >= self._frame_deadline):
+        if t + 1e-9 >= self._frame_deadline:
             self._send_frame(*self.renderer.collect())
 
     def _send_frame(self, stamp, rgb, depth):
@@ -539,7 +540,6 @@ class SimNode:
                 if self.lockstep.topics:
                     self.lockstep.wait(t - self._tick_period, rospy.is_shutdown)
                 self._pace(t)
-                self._poll_renderer()
             else:
                 stamp = None
             if stamp is None:

@@ -528,10 +528,17 @@ class RayCamera:
             ~is_front & self._textured_top[gprim, fc], 2, 0))
         fid = gprim * N_FACES + fc
 
-        def runs(values, fill):
-            """A per-piece attribute (W, P) per pixel, column-major (W, H)."""
+        run_start = np.cumsum(run_lengths) - run_lengths     # first pixel of each run
+
+        def runs(values, fill, cols=None):
+            """A per-piece attribute (W, P) per pixel, column-major (W, H); only the
+            columns [c0, c1) of ``cols`` (a column's runs end at its last row)."""
             per_piece = np.append(values.ravel(), fill).astype(values.dtype)
-            return np.repeat(np.take(per_piece, run_index), run_lengths).reshape(w, h)
+            if cols is None:
+                return np.repeat(np.take(per_piece, run_index), run_lengths).reshape(w, h)
+            k0, k1 = np.searchsorted(run_start, (cols[0] * h, cols[1] * h))
+            return np.repeat(np.take(per_piece, run_index[k0:k1]),
+                             run_lengths[k0:k1]).reshape(cols[1] - cols[0], h)
 
         pieces = (_with_fill(depth_a, np.float32, np.nan), _with_fill(depth_b, np.float32, 0.0),
                   _with_fill(v0, np.float32, 0.0), _with_fill(v1, np.float32, 0.0),
@@ -601,12 +608,14 @@ class RayCamera:
         hy = (py - self._centre[gprim, 1]) / radius
         cols = np.flatnonzero(side.any(axis=1))
         c0, c1 = cols[0], cols[-1] + 1
+        span = (c0, c1)                    # expand only these columns
         f32 = np.float32
-        a = runs(np.where(side, light[0] * hx + light[1] * hy, 0.0).astype(f32), f32(0))[c0:c1]
-        q = runs(np.where(side, (ez - self._zmid[gprim]) / radius, 0.0).astype(f32), f32(0))[c0:c1]
-        q1 = runs(np.where(side, -sv / radius, 0.0).astype(f32), f32(0))[c0:c1]
+        a = runs(np.where(side, light[0] * hx + light[1] * hy, 0.0).astype(f32), f32(0), span)
+        q = runs(np.where(side, (ez - self._zmid[gprim]) / radius, 0.0).astype(f32), f32(0),
+                 span)
+        q1 = runs(np.where(side, -sv / radius, 0.0).astype(f32), f32(0), span)
         q += q1 * self._slope_row
-        colour = runs(np.where(side, self._colour[gprim, 0], -1.0).astype(f32), f32(-1))[c0:c1]
+        colour = runs(np.where(side, self._colour[gprim, 0], -1.0).astype(f32), f32(-1), span)
         inv = f32(1.0) / np.sqrt(f32(1.0) + q * q)
         ndotl = (a + light[2] * q) * inv
         spec = np.maximum(f32(2.0) * ndotl * q * inv - light[2], f32(0.0))
@@ -621,7 +630,7 @@ class RayCamera:
         factor = value / np.maximum(colour, f32(1.0))
         channels = []
         for ch in range(3):
-            col = runs(np.where(side, self._colour[gprim, ch], 0.0).astype(f32), f32(0))[c0:c1]
+            col = runs(np.where(side, self._colour[gprim, ch], 0.0).astype(f32), f32(0), span)
             channels.append(np.minimum(col * factor, f32(255.0)).astype(np.uint8))
         np.copyto(block, pack_rgb(np.stack(channels, axis=-1)), where=mask)
 
