@@ -63,7 +63,7 @@ test-unit: setup
 
 # One pass: a test that fails fails the suite (a rerun would hide a race).
 test-integration: setup
-	@source $(ROOT)/env.sh && python3 -m pytest -q test/integration
+	@source $(ROOT)/env.sh && python3 -m pytest -q --durations=12 test/integration
 
 # Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
 # goal does not stop the others, the target fails at the end. The Monte-Carlo run here is
