@@ -1,8 +1,10 @@
 """bench/mission's ROS-free part (apf_explorer.analysis.mission_bench): reading a run
-folder (result.json, analysis.json, map.yaml), the goals of issue 5 with the rooms read
+folder (result.json, analysis.json, map.yaml, the bag's ground truth and contacts), the
+checks on ground truth and the map scores (issue 15), the goals of issue 5 with the rooms read
 from the world, the table, the JSON, the command line; the mission itself replaced by a
 stand-in that leaves a run folder (no ROS)."""
 import json
+import math
 import os
 
 import numpy as np
@@ -12,18 +14,20 @@ from apf_explorer.analysis import mission_bench as B
 from apf_explorer.analysis import runner
 from apf_explorer.errors import UserError
 from apf_explorer.worlds import generator
-from apf_explorer.mapping.grid import rasterize_footprints
 from apf_explorer.mapping.mapfile import save_map
-from apf_explorer.sim.sdf import footprints_2d, load_world
+from test_map_scores import ORIGIN, RES, SIZE, lidar_map, moved
+from test_mission_checks import synthetic_bag
 
 WORLD = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'rooms.world')
 ROOMS = {582: 'room1', 26: 'room2', 8: 'room3'}       # original-world.md
 
 
 def write_run(folder, marker_id=8, outcome='found', room='room3', sim=170.0, wall=340.0,
-              contacts=0, spoil=0):
-    """A run folder as the supervisor leaves it; the map is the true raster of the base
-    area with ``spoil`` free cells marked occupied."""
+              contacts=0, spoil=0, shift=0.0, end=(0.1, 0.05), bag_contacts=(0, 0)):
+    """A run folder as the supervisor leaves it: result.json, analysis.json, a bag whose
+    ground truth turns on the spot at the base and ends at ``end`` with /sim/contacts
+    ``bag_contacts`` (None: no bag), and the true map as a lidar maps it (shifted by
+    ``shift`` [m] in x) with ``spoil`` free cells marked occupied."""
     os.makedirs(folder, exist_ok=True)
     result = {'target_id': marker_id, 'outcome': outcome, 'found_in_room': room,
               'rooms_visited': ['room1', 'room2', 'room3'], 'sim_time_s': sim,
@@ -36,35 +40,76 @@ def write_run(folder, marker_id=8, outcome='found', room='room3', sim=170.0, wal
         B.TRUTH_PATH_KEY: 81.0}}]}
     with open(os.path.join(folder, 'analysis.json'), 'w') as fh:
         json.dump(analysis, fh)
-    res, ox, oy, w, h = 0.05, -4.0, -4.0, 160, 160
-    truth = rasterize_footprints(footprints_2d(load_world(WORLD)), ox, oy, res, w, h,
-                                 zmin=B.LIDAR_HEIGHT, zmax=B.LIDAR_HEIGHT)
-    data = np.where(truth, 100, 0).astype(np.int8)
-    data[:2, :2] = -1                                   # unknown cells do not count
-    free = np.argwhere(~truth)
-    for i, j in free[:spoil]:
+    if bag_contacts is not None:
+        synthetic_bag(os.path.join(folder, 'mission.bag'), [(0.0, 0.0)] * 3 + [end],
+                      list(bag_contacts))
+    truth = B.map_scores.TrueWorld.from_sdf(WORLD)
+    data = lidar_map(moved(truth.footprints, dx=shift))
+    free = np.argwhere(data == 0)
+    for i, j in free[::max(1, len(free) // spoil)][:spoil] if spoil else ():
         data[i, j] = 100
-    save_map(os.path.join(folder, 'map'), data.ravel().tolist(), w, h, res, ox, oy, 0.0)
-    return int((~truth).sum() + truth.sum() - 4)
+    save_map(os.path.join(folder, 'map'), data.ravel().tolist(), SIZE, SIZE, RES, ORIGIN[0],
+             ORIGIN[1], 0.0)
+    return int((data == 0).sum())
 
 
-def test_measure_run_reads_the_run_folder_and_the_map_agreement(tmp_path):
-    known = write_run(str(tmp_path / 'a'))
-    row = B.measure_run(8, str(tmp_path / 'a'), WORLD, launch_wall=400.0)
+def test_measure_run_reads_the_run_folder_and_scores_the_map(tmp_path):
+    write_run(str(tmp_path / 'a'))
+    row = B.measure_run(8, str(tmp_path / 'a'), WORLD, launch_wall=400.0, rooms=ROOMS)
     assert row['outcome'] == 'found' and row['found_in_room'] == 'room3'
     assert row['real_time_factor'] == pytest.approx(0.5)
     assert (row['odom_error_mean_m'], row['odom_error_max_m']) == (0.05, 0.16)
     assert row['path_length_truth_m'] == 81.0 and row['contacts'] == 0
-    assert row['map_agreement'] == pytest.approx(1.0)
-    # 1 % of the known cells wrongly occupied, far from any obstacle: agreement drops
-    spoil = known // 100
-    write_run(str(tmp_path / 'b'), spoil=spoil)
-    row = B.measure_run(8, str(tmp_path / 'b'), WORLD)
-    assert 0.985 < row['map_agreement'] < 0.9995
-    # a folder without anything: no crash, dashes
-    row = B.measure_run(26, str(tmp_path / 'none'), WORLD)
-    assert row['outcome'] == 'no result' and row['map_agreement'] is None
-    assert row['real_time_factor'] is None
+    assert row['home_m'] == pytest.approx(math.hypot(0.1, 0.05), abs=1e-3)
+    scores = row['map_scores']
+    assert scores['precision'] == 1.0 and scores['recall'] == 1.0 and row['check_ok']
+    assert scores['path_poses'] == 2 and scores['seen_wall_cells'] > 100
+    # 2 % of the free cells wrongly occupied: the map misses its false-occupied goal
+    known = write_run(str(tmp_path / 'a'), bag_contacts=None)    # the free cells
+    write_run(str(tmp_path / 'b'), spoil=known // 50)
+    row = B.measure_run(8, str(tmp_path / 'b'), WORLD, rooms=ROOMS)
+    assert row['map_scores']['false_occupied'] > 0.01 and not row['check_ok']
+    assert any(f.startswith('map false-occupied') for f in row['map_failures'])
+    # the map 0.3 m off: precision and recall miss
+    write_run(str(tmp_path / 'c'), shift=0.3)
+    row = B.measure_run(8, str(tmp_path / 'c'), WORLD, rooms=ROOMS)
+    assert {f.split(':')[0] for f in row['map_failures']} >= {'map precision >= 95 %',
+                                                               'map wall recall >= 90 %'}
+    # a folder without anything: no crash, dashes, and the checks fail
+    row = B.measure_run(26, str(tmp_path / 'none'), WORLD, rooms=ROOMS)
+    assert row['outcome'] == 'no result' and row['map_scores'] is None
+    assert row['real_time_factor'] is None and not row['check_ok']
+    assert row['home_m'] is None and row['contacts'] is None
+
+
+def test_the_checks_on_ground_truth_fail_a_run(tmp_path):
+    # the supervisor counted 0 contacts, the bag 1; the robot ended 0.8 m from the base
+    write_run(str(tmp_path / 'a'), end=(0.8, 0.0), bag_contacts=(0, 1))
+    row = B.measure_run(8, str(tmp_path / 'a'), WORLD, rooms=ROOMS)
+    assert (row['contacts'], row['contacts_supervisor'], row['contacts_bag']) == (1, 0, 1)
+    assert row['checks'] == {'outcome': True, 'room': True, 'home': False, 'contacts': False}
+    goals = B.check_goals([row], ROOMS)
+    missed = [g[0] for g in B.missed(goals)]
+    assert 'id 8: 0 contacts' in missed and 'id 8: home <= 0.5 m (truth)' in missed
+    lines = B.table([row], goals)
+    row8 = [l for l in lines if l.startswith('|') and 'room3' in l][0]
+    assert '1 (0/1) !' in row8 and '0.80 !' in row8 and 'FAIL: ended 0.80 m' in row8
+    # no bag: no ground truth, and the supervisor's count alone
+    write_run(str(tmp_path / 'b'), bag_contacts=None)
+    row = B.measure_run(8, str(tmp_path / 'b'), WORLD, rooms=ROOMS)
+    assert row['checks']['home'] is False and row['contacts'] == 0
+    assert row['map_scores']['recall'] is None            # no path to see the walls from
+    assert 'id 8: map wall recall >= 90 %' in [g[0] for g in B.missed(B.check_goals([row],
+                                                                                     ROOMS))]
+
+
+def good_map(**change):
+    """The map_scores of a map that meets its goals, with ``change``."""
+    return dict(B.map_scores.MapScores(
+        precision=0.99, recall=0.98, false_occupied=0.0005, displacement_m=0.05,
+        displacement_max_m=0.09, occupied_cells=4000, precise_cells=3960,
+        seen_wall_cells=3000, recalled_wall_cells=2940, known_free_space_cells=150000,
+        false_occupied_cells=75, resolution=0.05).as_dict(), **change)
 
 
 def rows_for(per_id=None):
@@ -74,7 +119,8 @@ def rows_for(per_id=None):
             8: dict(outcome='found', found_in_room='room3', sim_time_s=170.0, contacts=0)}
     rows = []
     for mid, row in base.items():
-        row = dict(row, marker_id=mid, **per_id.get(mid, {}))
+        row = dict(dict(row, marker_id=mid, home_m=0.1, map_scores=good_map()),
+                   **per_id.get(mid, {}))
         rows.append(row)
     return rows
 
@@ -85,6 +131,13 @@ def test_goals_met_and_missed():
     # too slow, a contact, the wrong room: each one is a missed goal
     for change, what in [({8: dict(sim_time_s=200.5)}, '<= 200 s'),
                          ({26: dict(contacts=1)}, 'id 26: 0 contacts'),
+                         ({26: dict(home_m=0.51)}, 'id 26: home <= 0.5 m'),
+                         ({26: dict(home_m=None)}, 'id 26: home <= 0.5 m'),
+                         ({8: dict(map_scores=good_map(precision=0.94))},
+                          'id 8: map precision >= 95 %'),
+                         ({8: dict(map_scores=good_map(recall=0.89))},
+                          'id 8: map wall recall >= 90 %'),
+                         ({8: dict(map_scores=None)}, 'id 8: map precision'),
                          ({582: dict(found_in_room='room2')}, 'id 582: found in room1'),
                          ({8: dict(outcome='aborted', found_in_room=None,
                                    sim_time_s=150.0)}, 'id 8: found in room3')]:
@@ -95,7 +148,8 @@ def test_goals_met_and_missed():
     goals = B.check_goals([r for r in rows_for() if r['marker_id'] != 8], ROOMS)
     assert ('id 8: <= 200 s simulated', 'not run', None) in goals and not B.missed(goals)
     # an id that is not in the world must be not_found
-    absent = [dict(marker_id=99, outcome='not_found', found_in_room=None, contacts=0)]
+    absent = [dict(marker_id=99, outcome='not_found', found_in_room=None, contacts=0,
+                   home_m=0.2, map_scores=good_map())]
     assert not B.missed(B.check_goals(absent, ROOMS))
     absent[0]['outcome'] = 'found'
     assert B.missed(B.check_goals(absent, ROOMS))
@@ -122,16 +176,19 @@ def test_goals_follow_the_world():
 
 
 def test_table_and_json(tmp_path):
-    rows = rows_for({8: dict(sim_time_s=212.34, map_agreement=0.99876,
+    rows = rows_for({8: dict(sim_time_s=212.34, map_scores=good_map(precision=0.98765),
                                odom_error_mean_m=0.0512, real_time_factor=0.4321)})
     goals = B.check_goals(rows, ROOMS)
     lines = B.table(rows, goals)
     header = lines[0]
     for name in ('outcome', 'room', 'sim [s]', 'wall [s]', 'RTF', 'path [m]', 'contacts',
-                 'minima', 'odom err mean [m]', 'odom err max [m]', 'map agreement'):
+                 'minima', 'odom err mean [m]', 'odom err max [m]', 'map precision',
+                 'wall recall', 'false occ.', 'wall displ. p95 / max [m]', 'home [m]',
+                 'contacts (sup/bag)'):
         assert name in header
     row8 = [l for l in lines if l.startswith('|') and '| room3 |' in l][0]
-    assert '212.3' in row8 and '99.88 %' in row8 and '0.051' in row8 and '0.43' in row8
+    assert '212.3' in row8 and '98.8 %' in row8 and '0.051' in row8 and '0.43' in row8
+    assert '98.0 %' in row8 and '0.05 %' in row8 and '0.050 / 0.090' in row8
     assert all(len(l) == len(header) for l in lines[:5])
     assert any('316 s' in l and '212.3 s' in l and '<= 200 s' in l for l in lines)
     assert any(l.startswith('goal id 8: <= 200 s simulated') and l.endswith('MISSED')

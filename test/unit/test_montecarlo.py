@@ -318,3 +318,18 @@ def test_trap_runs_cycle_through_every_trap_variant():
     assert [(r.world_seed, r.noise_seed) for r in runs] == \
         [(r.world_seed, r.noise_seed) for r in plain]
     assert all(r.variant is None for r in plain)
+
+
+def test_the_table_shows_each_check_and_both_contact_counts():
+    # the supervisor counted none, the bag one; the robot ended 0.6 m out
+    rec = mc.score_run(SPEC, META, result(contacts=0), {}, track([(1.0, 0.0), (0.6, 0.0)]), 1)
+    assert rec["checks"] == {"outcome": True, "room": True, "home": False, "contacts": False}
+    assert (rec["contacts"], rec["contacts_supervisor"], rec["contacts_bag"]) == (1, 0, 1)
+    header, rows = mc.table_rows([rec])
+    cells = dict(zip(header, rows[0]))
+    assert cells["contacts (sup/bag)"] == "1 (0/1) !" and cells["home [m] (truth)"] == "0.60 !"
+    assert cells["outcome"] == "found" and cells["result"].startswith("FAIL: ")
+    # a record of an older montecarlo.json (no per-check fields) still prints
+    old = {k: v for k, v in rec.items() if k not in ("checks", "contacts_supervisor",
+                                                     "contacts_bag")}
+    assert dict(zip(header, mc.table_rows([old])[1][0]))["contacts (sup/bag)"] == "1"

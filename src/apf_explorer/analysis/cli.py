@@ -74,12 +74,15 @@ def labels_for(paths, given=None):
 
 
 def load_world_shapes(world):
-    """(footprints, markers, note) of an SDF world; '' / 'none' gives no world."""
+    """(footprints, markers, note, map_scores.TrueWorld or None) of an SDF world; '' /
+    'none' gives no world."""
     if not world or world.lower() == "none":
-        return (), (), "no world drawn under the path"
+        return (), (), "no world drawn under the path", None
+    from apf_explorer.analysis.map_scores import TrueWorld
     from apf_explorer.sim import sdf
     loaded = sdf.load_world(world)           # WorldError is a one-line UserError
-    return sdf.footprints_2d(loaded), sdf.aruco_markers(loaded), "world: %s" % world
+    return (sdf.footprints_2d(loaded), sdf.aruco_markers(loaded), "world: %s" % world,
+            TrueWorld(loaded))
 
 
 def analyse(bags, out=None, world=None, map_yaml=None, labels=None, align="none",
@@ -88,14 +91,15 @@ def analyse(bags, out=None, world=None, map_yaml=None, labels=None, align="none"
     from apf_explorer.analysis.report import analyse_run, write_report
     if map_yaml is not None and not os.path.isfile(map_yaml):
         raise UserError("--map %s: no such file (expected a map_server NAME.yaml)" % map_yaml)
-    footprints, markers, world_note = load_world_shapes(default_world() if world is None
+    footprints, markers, world_note, truth = load_world_shapes(default_world() if world is None
                                                         else world)
     names = labels_for(bags, labels)
     runs = [analyse_run(path, label, align, left_joint, right_joint)
             for path, label in zip(bags, names)]
     out_dir = out or os.path.dirname(os.path.abspath(bags[0]))
     try:
-        report, figures = write_report(runs, out_dir, footprints, markers, map_yaml, world_note)
+        report, figures = write_report(runs, out_dir, footprints, markers, map_yaml, world_note,
+                                       truth)
     except OSError as err:
         raise UserError("--out %s: cannot write there (%s)" % (out_dir, err.strerror or err)) \
             from None

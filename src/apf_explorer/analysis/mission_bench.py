@@ -18,10 +18,16 @@ report's 316 s are about the original world only. From each run folder:
   minima, contacts;
 - ``analysis.json`` (analyze_bag): odometry error against ground truth (mean, max),
   ground-truth path length;
-- ``map.yaml`` (map_saver): the map's agreement with the SDF geometry, with the
-  mapping engineer's measure (:func:`apf_explorer.mapping.grid.compare_with_truth`
-  against :func:`~apf_explorer.mapping.grid.rasterize_footprints` of the world's
-  footprints at the lidar's height, as bench/map_accuracy does).
+- ``mission.bag``: the ground truth (/ground_truth/odom: where the robot ended, the
+  path the lidar saw the walls from) and the simulator's contact count (/sim/contacts);
+- ``map.yaml`` (map_saver): the map's scores against the SDF geometry
+  (:mod:`.map_scores`, as bench/map_accuracy and the bag report score maps): occupied
+  precision, wall recall along the ground-truth path, false-occupied rate, wall
+  displacement.
+
+Each mission is checked on ground truth (:mod:`.mission_checks`, as the Monte-Carlo
+run is): outcome, room, home within 0.5 m of the base, contacts the larger of the
+supervisor's and the bag's count; each is a column and a goal, as are the map goals.
 
 The real-time factor is simulated over wall time of the mission itself. The JSON names
 the machine (:func:`apf_explorer.analysis.perf.machine_info`). Rospy is only imported
@@ -32,12 +38,16 @@ import math
 import os
 import sys
 import time
+from dataclasses import asdict
 
+from apf_explorer.analysis import map_scores
+from apf_explorer.analysis.mission_checks import (HOME_TOLERANCE, bag_of, check_mission,
+                                                  contacts_cell, marked, read_bag_truth,
+                                                  row_fields, world_base)
 from apf_explorer.analysis.perf import machine_info
 from apf_explorer.analysis.runner import expected_outcome, run_mission
 from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.jsonio import read_json, write_json
-from apf_explorer.mapping.grid import LIDAR_HEIGHT
 from apf_explorer.worlds.generator import marker_rooms
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
@@ -50,7 +60,7 @@ LOCKSTEP_PARAM = "/sim/lockstep_topics"      # the simulator's, as the launch se
 #: Issue 5's goal (in the original world): the worst case ...
 WORST_CASE_ID = 8
 WORST_CASE_LIMIT = 200.0        # [s] simulated
-CONTACT_LIMIT = 0               # ... with zero contacts (every mission here)
+from apf_explorer.analysis.mission_checks import CONTACT_LIMIT  # noqa: E402 - 0 contacts
 #: The technical report's worst-case run (chapter 8: "The whole simulation lasts 316 s").
 REPORT_SIM_TIME = {8: 316.0}
 
@@ -66,27 +76,12 @@ def _number(value):
             and math.isfinite(value))
 
 
-def map_agreement(map_yaml, world_path, lidar_height=LIDAR_HEIGHT):
-    """compare_with_truth's figures of a saved map against the world (map frame = world
-    frame: the robot spawns at the origin), or None if the map is missing."""
-    from apf_explorer.mapping.grid import compare_with_truth, rasterize_footprints
-    from apf_explorer.mapping.mapfile import MapFileError, load_map
-    from apf_explorer.sim.sdf import footprints_2d, load_world
-    if not os.path.exists(map_yaml):
-        return None
-    try:
-        grid = load_map(map_yaml)
-    except (MapFileError, OSError, ValueError):
-        return None
-    ox, oy, _ = grid.origin
-    truth = rasterize_footprints(footprints_2d(load_world(world_path)), ox, oy,
-                                 grid.resolution, grid.width, grid.height,
-                                 zmin=lidar_height, zmax=lidar_height)
-    return compare_with_truth(grid.data, truth)
-
-
-def measure_run(marker_id, run_dir, world_path=DEFAULT_WORLD, launch_wall=None):
-    """One table row (dict) from a finished mission's run folder."""
+def measure_run(marker_id, run_dir, world_path=DEFAULT_WORLD, launch_wall=None, rooms=None,
+                truth=None, base=None):
+    """One table row (dict) from a finished mission's run folder. ``rooms``: {id: room}
+    of the world (None: outcomes not judged); ``truth``: its
+    :class:`~.map_scores.TrueWorld` (default: loaded from ``world_path``); ``base``: the
+    mission's base (default :func:`.mission_checks.world_base`)."""
     result = read_json(os.path.join(run_dir, "result.json")) or {}
     analysis = read_json(os.path.join(run_dir, "analysis.json")) or {}
     if not isinstance(result, dict):
@@ -97,8 +92,15 @@ def measure_run(marker_id, run_dir, world_path=DEFAULT_WORLD, launch_wall=None):
         figures = runs[0].get("key_figures") or {}
     odom_error = figures.get(ODOM_ERROR_KEY) if isinstance(figures, dict) else None
     sim, wall = result.get("sim_time_s"), result.get("wall_time_s")
-    agreement = map_agreement(os.path.join(run_dir, "map.yaml"), world_path)
-    return {
+    bag = read_bag_truth(bag_of(run_dir, result))
+    expected, room = expected_outcome(rooms, marker_id)
+    checked = check_mission(expected, room, result or None, bag.track,
+                            base if base is not None else world_base(world_path),
+                            bag.contacts)
+    truth = truth or map_scores.TrueWorld.from_sdf(world_path)
+    path = bag.track.poses() if bag.track is not None else None
+    scores = map_scores.score_map_file(os.path.join(run_dir, "map.yaml"), truth, path=path)
+    row = {
         "marker_id": int(marker_id),
         "outcome": result.get("outcome", "no result"),
         "reason": result.get("reason"),
@@ -110,17 +112,26 @@ def measure_run(marker_id, run_dir, world_path=DEFAULT_WORLD, launch_wall=None):
         "launch_wall_s": launch_wall,
         "path_length_m": result.get("path_length_m"),
         "path_length_truth_m": figures.get(TRUTH_PATH_KEY) if figures else None,
-        "contacts": result.get("contacts"),
         "local_minima": result.get("local_minima"),
         "odom_error_mean_m": odom_error.get("mean") if isinstance(odom_error, dict) else None,
         "odom_error_max_m": odom_error.get("max") if isinstance(odom_error, dict) else None,
-        "map_agreement": agreement.get("agreement") if agreement else None,
-        "map_wall_coverage": agreement.get("wall_coverage") if agreement else None,
+        "bag_note": bag.note,
+        "map_scores": scores.as_dict() if scores else None,
+        "map_failures": map_scores.failures(scores),
         "run_dir": run_dir,
     }
+    row.update(row_fields(checked))
+    row["check_ok"] = checked.ok and not row["map_failures"]
+    return row
 
 
-def run_and_measure(marker_id, run_dir, world, wall_timeout, log=print):
+def _map_score(row, key):
+    scores = row.get("map_scores")
+    return scores.get(key) if isinstance(scores, dict) else None
+
+
+def run_and_measure(marker_id, run_dir, world, wall_timeout, log=print, rooms=None,
+                    truth=None):
     """One mission (:func:`~apf_explorer.analysis.runner.run_mission`) and its table row,
     with the lockstep topics it ran with. UserError if it did not end in time."""
     run = run_mission(marker_id, run_dir, wall_timeout, world=world,
@@ -128,7 +139,7 @@ def run_and_measure(marker_id, run_dir, world, wall_timeout, log=print):
     if run.timed_out:
         raise UserError("mission.launch for %s did not end within %.0f s of wall time; see %s"
                         % (marker_id, wall_timeout, run.log_path))
-    row = measure_run(marker_id, run_dir, world, run.wall_s)
+    row = measure_run(marker_id, run_dir, world, run.wall_s, rooms=rooms, truth=truth)
     row["lockstep_topics"] = run.params.get(LOCKSTEP_PARAM)
     row["node_errors"] = [e.get("message") for e in run.node_errors]
     return row
@@ -154,8 +165,16 @@ def check_goals(rows, marker_rooms, original_world=True):
                           row["outcome"] == outcome and row.get("found_in_room") == room))
         contacts = row.get("contacts")
         goals.append(("id %d: %d contacts" % (row["marker_id"], CONTACT_LIMIT),
-                      "%s contacts" % ("?" if contacts is None else contacts),
+                      "%s contacts" % contacts_cell(row),
                       contacts is not None and contacts <= CONTACT_LIMIT))
+        home = row.get("home_m")
+        goals.append(("id %d: home <= %.1f m (truth)" % (row["marker_id"], HOME_TOLERANCE),
+                      "-" if home is None else "%.2f m" % home,
+                      home is not None and home <= HOME_TOLERANCE))
+        scores = row.get("map_scores")
+        for name, measured, met in map_scores.check(
+                map_scores.MapScores(**scores) if isinstance(scores, dict) else None):
+            goals.append(("id %d: %s" % (row["marker_id"], name), measured, met))
     worst = [r for r in rows if r["marker_id"] == WORST_CASE_ID]
     name = "id %d: <= %.0f s simulated" % (WORST_CASE_ID, WORST_CASE_LIMIT)
     if not original_world:
@@ -189,20 +208,46 @@ COLUMNS = [  # (header, row key, format)
     ("wall [s]", "wall_time_s", "%.1f"),
     ("RTF", "real_time_factor", "%.2f"),
     ("path [m]", "path_length_m", "%.1f"),
-    ("contacts", "contacts", "%d"),
+    ("contacts (sup/bag)", "contacts_text", "%s"),
+    ("home [m]", "home_text", "%s"),
     ("minima", "local_minima", "%d"),
     ("odom err mean [m]", "odom_error_mean_m", "%.3f"),
     ("odom err max [m]", "odom_error_max_m", "%.3f"),
-    ("map agreement", "map_agreement_pct", "%.2f %%"),
+    ("map precision", "map_precision_pct", "%.1f %%"),
+    ("wall recall", "map_recall_pct", "%.1f %%"),
+    ("false occ.", "map_false_occupied_pct", "%.2f %%"),
+    ("wall displ. p95 / max [m]", "map_displacement_text", "%s"),
+    ("check", "check_text", "%s"),
 ]
+
+
+def _pct(value):
+    return None if value is None else 100.0 * value
+
+
+def _display(row):
+    """The row with the derived cells of the table (percentages, marks of failed checks)."""
+    d, m = _map_score(row, "displacement_m"), _map_score(row, "displacement_max_m")
+    home = row.get("home_m")
+    return dict(
+        row, outcome=marked(row, "outcome", str(row.get("outcome"))),
+        found_in_room=None if row.get("found_in_room") is None
+        else marked(row, "room", str(row["found_in_room"])),
+        contacts_text=marked(row, "contacts", contacts_cell(row)),
+        home_text=None if home is None else marked(row, "home", "%.2f" % home),
+        map_precision_pct=_pct(_map_score(row, "precision")),
+        map_recall_pct=_pct(_map_score(row, "recall")),
+        map_false_occupied_pct=_pct(_map_score(row, "false_occupied")),
+        map_displacement_text=None if d is None else "%.3f / %.3f" % (d, m),
+        check_text=None if "check_ok" not in row else "ok" if row["check_ok"] else
+        "FAIL: " + "; ".join(row.get("check_failures", []) + row.get("map_failures", [])))
 
 
 def table(rows, goals, original_world=True):
     """The printed lines: the table, the report comparison (original world), the goals."""
     cells = [[h for h, _, _ in COLUMNS]]
     for row in rows:
-        row = dict(row, map_agreement_pct=None if row.get("map_agreement") is None
-                   else 100.0 * row["map_agreement"])
+        row = _display(row)
         cells.append([_cell(row.get(k), f) for _, k, f in COLUMNS])
     widths = [max(len(c[i]) for c in cells) for i in range(len(COLUMNS))]
     fmt = lambda c: "| " + " | ".join(v.rjust(w) for v, w in zip(c, widths)) + " |"  # noqa
@@ -228,7 +273,11 @@ def to_json(rows, goals, meta=None):
         "benchmark": "mission",
         "meta": dict(meta or {}),
         "goal": {"worst_case_id": WORST_CASE_ID, "sim_time_limit_s": WORST_CASE_LIMIT,
-                 "contacts": CONTACT_LIMIT, "report_sim_time_s": REPORT_SIM_TIME},
+                 "contacts": CONTACT_LIMIT, "report_sim_time_s": REPORT_SIM_TIME,
+                 "home_tolerance_m": HOME_TOLERANCE,
+                 "map": dict(asdict(map_scores.GOALS),
+                             displacement_percentile=map_scores.DISPLACEMENT_PERCENTILE,
+                             tolerance_cells=map_scores.TOLERANCE_CELLS)},
         "missions": rows,
         "goals": [{"goal": n, "measured": g, "met": m} for n, g, m in goals],
         "all_goals_met": not missed(goals),
@@ -282,6 +331,7 @@ def main(argv=None):
     if not os.path.isfile(world):
         raise UserError("--world %s: no such file" % args.world)
     rooms = marker_rooms(world)
+    truth = map_scores.TrueWorld.from_sdf(world)
     original = same_file(world, DEFAULT_WORLD)
     print("bench/mission: world %s; expected rooms %s" % (world, "unknown (outcomes not "
           "judged)" if rooms is None else ", ".join("%d %s" % kv for kv in sorted(rooms.items()))))
@@ -289,7 +339,7 @@ def main(argv=None):
     rows = []
     for mid in ids:
         rows.append(run_and_measure(mid, os.path.join(runs_dir, "id_%d" % mid), world,
-                                    args.wall_timeout))
+                                    args.wall_timeout, rooms=rooms, truth=truth))
         print("mission %d: %s, %s s simulated" % (mid, rows[-1]["outcome"],
                                                  rows[-1]["sim_time_s"]))
         sys.stdout.flush()

@@ -13,10 +13,11 @@
    bench/mission does;
 4. scores the run (:func:`score_run`) from its result.json, navigation_result.json
    (the local minima with their times) and the bag's ground truth
-   (/ground_truth/odom, /sim/contacts): success = the right outcome
-   (:func:`.runner.expected_outcome`: ``found`` in the marker's room, ``not_found`` for
-   the absent id), the robot back within ``base_tolerance`` of the base by ground truth,
-   and no contact. A trap run must also meet the U (enter its pocket, or meet a local
+   (/ground_truth/odom, /sim/contacts) with the checks bench/mission makes too
+   (:func:`.mission_checks.check_mission`, each a column of the table): the right
+   outcome (``found`` in the marker's room, ``not_found`` for the absent id), the robot
+   back within ``base_tolerance`` of the base by ground truth, and no contact, counted
+   as the larger of the supervisor's and the bag's counts. A trap run must also meet the U (enter its pocket, or meet a local
    minimum near it: a run that never does has not tested the trap and fails) and get
    through it (``trap_through_margin`` past its back along the leg) within
    ``trap_window`` of simulated time after the first local minimum near it or after
@@ -41,6 +42,9 @@ from typing import Optional
 
 import numpy as np
 
+from apf_explorer.analysis.mission_checks import (HOME_TOLERANCE, Track, bag_of,
+                                                  check_mission, contacts_cell, marked,
+                                                  read_bag_truth, row_fields)
 from apf_explorer.analysis.runner import expected_outcome, run_mission
 from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.jsonio import read_json, write_json
@@ -52,7 +56,6 @@ RESULTS_DIR = os.path.join(PKG_DIR, "bench", "results")
 DEFAULT_RUNS = 20        # issue 9: 19 successes in 20 runs
 DEFAULT_TRAPS = 2
 SEED_RANGE = 10 ** 6          # world and noise seeds are drawn in 0 .. SEED_RANGE - 1
-GT_TOPIC, CONTACTS_TOPIC, STATUS_TOPIC = "/ground_truth/odom", "/sim/contacts", "/mission/status"
 SUPERVISOR_ANALYSIS = "/mission_supervisor/analyze"    # its bag analysis at the end
 
 
@@ -64,7 +67,7 @@ class BenchConfig:
     """The ``bench`` section of config/montecarlo.yaml (units and reasons there)."""
     absent_id: int = 99
     absent_probability: float = 0.1
-    base_tolerance: float = 0.5
+    base_tolerance: float = HOME_TOLERANCE
     trap_window: float = 60.0
     trap_entry_margin: float = 0.5
     trap_minimum_radius: float = 3.0
@@ -143,18 +146,6 @@ def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0, variant=None):
 # ---------------------------------------------------------------------------- scoring
 
 
-@dataclass
-class Track:
-    """Ground truth of a run: times [s simulated], positions [m]."""
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-
-    @property
-    def final(self):
-        return (float(self.x[-1]), float(self.y[-1])) if len(self.t) else None
-
-
 def marker_rooms(meta):
     """{marker id: room} of a generated world's metadata."""
     return {int(m["id"]): m["room"] for m in meta["markers"]}
@@ -215,36 +206,16 @@ def score_run(spec, meta, result, nav_result, track, contacts_max=None, cfg=Benc
            "ids_seen": (nav_result or {}).get("ids_seen", result.get("ids_seen")),
            "sim_time_s": result.get("sim_time_s"), "wall_time_s": result.get("wall_time_s"),
            "path_length_m": result.get("path_length_m"),
-           "local_minima": result.get("local_minima"), "contacts": None,
-           "variant": (meta.get("trap") or {}).get("variant"),
-           "final_xy": None, "base_distance_m": None, "trap": None}
+           "local_minima": result.get("local_minima"),
+           "variant": (meta.get("trap") or {}).get("variant"), "trap": None}
     if note:
         failures.append(note)
-    if not result:
-        failures.append("no result.json")
-    elif rec["outcome"] != outcome_expected:
-        failures.append("outcome %s, expected %s%s" % (rec["outcome"], outcome_expected,
-                                                       " (%s)" % rec["reason"]
-                                                       if rec["reason"] else ""))
-    elif outcome_expected == "found" and rec["found_in_room"] != room_expected:
-        failures.append("found in %s, the marker is in %s" % (rec["found_in_room"],
-                                                              room_expected))
-    counts = [c for c in (result.get("contacts"), contacts_max) if c is not None]
-    rec["contacts"] = int(max(counts)) if counts else None
-    if rec["contacts"] is None:
-        failures.append("contacts unknown")
-    elif rec["contacts"] > 0:
-        failures.append("%d contact(s)" % rec["contacts"])
-    if track is None or not len(track.t):
-        failures.append("no ground truth (no bag)")
-    else:
-        fx, fy = track.final
-        bx, by = meta["base"]
-        rec["final_xy"] = [round(fx, 3), round(fy, 3)]
-        rec["base_distance_m"] = round(math.hypot(fx - bx, fy - by), 3)
-        if rec["base_distance_m"] > cfg.base_tolerance:
-            failures.append("ended %.2f m from the base (ground truth; limit %.2f m)"
-                            % (rec["base_distance_m"], cfg.base_tolerance))
+    checked = check_mission(outcome_expected, room_expected, result or None, track,
+                            meta["base"], contacts_max, cfg.base_tolerance)
+    failures += checked.failures()
+    fields = row_fields(checked)
+    del fields["check_failures"]                 # they are in the run's failures
+    rec.update(fields, base_distance_m=fields.pop("home_m"))
     if spec.kind == "trap":
         timing = trap_timing(meta["trap"], track if track is not None else
                              Track(np.zeros(0), np.zeros(0), np.zeros(0)),
@@ -321,8 +292,8 @@ def _cell(v, fmt="%s"):
 def table_rows(records):
     """(header, rows) of the per-run table."""
     header = ["run", "world seed", "noise seed", "id", "expected", "outcome", "room",
-              "sim time [s]", "local minima", "contacts", "base dist [m]", "trap escape [s]",
-              "result"]
+              "sim time [s]", "local minima", "contacts (sup/bag)", "home [m] (truth)",
+              "trap escape [s]", "result"]
     rows = []
     for r in records:
         trap = r["trap"]
@@ -334,9 +305,11 @@ def table_rows(records):
                      _cell(r["marker_id"]),
                      r["expected"] + ("" if r["expected_room"] is None
                                       else " (%s)" % r["expected_room"]),
-                     _cell(r["outcome"]), _cell(r["found_in_room"]),
+                     marked(r, "outcome", _cell(r["outcome"])),
+                     marked(r, "room", _cell(r["found_in_room"])),
                      _cell(r["sim_time_s"], "%.1f"), _cell(r["local_minima"]),
-                     _cell(r["contacts"]), _cell(r["base_distance_m"], "%.2f"),
+                     marked(r, "contacts", contacts_cell(r)),
+                     marked(r, "home", _cell(r["base_distance_m"], "%.2f")),
                      _cell(escape), "ok" if r["success"] else "FAIL: " + "; ".join(
                          r["failures"])])
     return header, rows
@@ -392,29 +365,8 @@ def read_run(run_dir):
     None for what is missing. statuses: [(t, line)] where /mission/status changed."""
     result = read_json(os.path.join(run_dir, "result.json"))
     nav = read_json(os.path.join(run_dir, "navigation_result.json"))
-    bag_path = (result or {}).get("bag") or os.path.join(run_dir, "mission.bag")
-    track, contacts, statuses = None, None, []
-    if os.path.exists(bag_path):
-        from apf_explorer.analysis.bag import read_bag
-        try:
-            bag = read_bag(bag_path, [GT_TOPIC, CONTACTS_TOPIC, STATUS_TOPIC])
-        except UserError:
-            bag = None
-        if bag is not None:
-            gt = bag.get(GT_TOPIC)
-            if gt is not None:
-                track = Track(gt.t, gt["x"], gt["y"])
-            c = bag.get(CONTACTS_TOPIC)
-            if c is not None and "data" in c.fields:
-                contacts = int(np.max(c["data"]))
-            s = bag.get(STATUS_TOPIC)
-            if s is not None and "data" in s.fields:
-                last = None
-                for t, line in zip(s.t, s["data"]):
-                    if line != last:
-                        statuses.append((float(t), str(line)))
-                        last = line
-    return result, nav, track, contacts, statuses
+    truth = read_bag_truth(bag_of(run_dir, result))
+    return result, nav, truth.track, truth.contacts, truth.statuses
 
 
 def write_status_log(run_dir, statuses):

@@ -10,7 +10,11 @@ nominal rates) plus ``analysis.json`` (the same key figures, machine-readable).
 The run folder is the bag's folder: a ``result.json`` there (written by the navigation
 node) gives outcome, marker id, room, mission time, local minima and the navigation
 node's path length; a map_server map (NAME.yaml + NAME.pgm) there gives Fig. 16, else
-the last /map in the bag does. Whatever is missing is said in the report, never a crash.
+the last /map in the bag does. Given the world (:class:`.map_scores.TrueWorld`), that
+map is scored against its true surfaces along the bag's ground-truth path (precision,
+wall recall, false-occupied rate, displacement: :mod:`.map_scores`, the scores
+bench/mission and bench/map_accuracy print). Whatever is missing is said in the report,
+never a crash.
 
 Frames: the ground truth is in the world frame, the odometry in ``odom``, which starts
 at the spawn pose; they coincide when the robot spawns at the world origin (the
@@ -115,6 +119,8 @@ class RunAnalysis:
     result_note: str = "not recorded"
     odom_xy: Optional[tuple] = None        # (t, x, y) as compared (after alignment)
     truth_xy: Optional[tuple] = None       # (t, x, y)
+    truth_yaw: Optional[np.ndarray] = None  # [rad] at truth_xy's times
+    map_scores: Optional[object] = None    # map_scores.MapScores of the run's map
     odom_error: Optional[M.PoseError] = None
     yaw: Optional[M.YawComparison] = None
     tracking: Optional[M.TrackingError] = None
@@ -213,6 +219,7 @@ def analyse_run(bag_path, label=None, align="none", left_joint=LEFT_JOINT,
     odom, truth = bag.get(ODOM), bag.get(GROUND_TRUTH)
     if truth is not None and "x" in truth.fields:
         run.truth_xy = (truth.t, truth["x"], truth["y"])
+        run.truth_yaw = truth.fields.get("yaw")
         run.path_length_truth = M.path_length(truth["x"], truth["y"])
     if odom is not None and "x" in odom.fields:
         x, y, yaw = odom["x"], odom["y"], odom["yaw"]
@@ -366,8 +373,9 @@ def _slug(text):
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
 
 
-def draw_run(run, out_dir, footprints, markers, map_yaml=None, prefix=""):
-    """Draw every figure ``run`` has data for into ``out_dir``; fills ``run.figures``."""
+def draw_run(run, out_dir, footprints, markers, map_yaml=None, prefix="", truth=None):
+    """Draw every figure ``run`` has data for into ``out_dir``; fills ``run.figures``, and
+    ``run.map_scores`` when the world's ``truth`` (map_scores.TrueWorld) is given."""
     from apf_explorer.analysis import figures as F
     from apf_explorer.mapping.mapfile import MapFileError, load_map
 
@@ -426,9 +434,46 @@ def draw_run(run, out_dir, footprints, markers, map_yaml=None, prefix=""):
         overlay = ("odometry", run.odom_xy[1], run.odom_xy[2]) if run.odom_xy else None
         add("fig16", "Fig. 16: generated map (%s)" % what, "fig16_map.png",
             lambda p: F.map_figure(p, data, resolution, origin, overlay))
+        if truth is not None:
+            score_run_map(run, truth, data, resolution, origin)
     else:
         run.notes.append("no map: neither a map_server NAME.yaml in %s nor %s in the bag"
                          % (folder, MAP))
+
+
+def score_run_map(run, truth, data, resolution, origin):
+    """``run.map_scores`` of the map (data rows x cols) against the world, the lidar
+    seeing the walls from the ground-truth path; a note instead when it cannot be."""
+    from apf_explorer.analysis import map_scores
+    from apf_explorer.errors import UserError
+    path = None
+    if run.truth_xy is not None and run.truth_yaw is not None:
+        path = np.column_stack((run.truth_xy[1], run.truth_xy[2], run.truth_yaw))
+    try:
+        run.map_scores = map_scores.score_map(np.asarray(data), float(resolution),
+                                              tuple(origin), truth, path=path,
+                                              view=map_scores.lidar_view_from_config())
+    except UserError as err:
+        run.notes.append("map not scored: %s" % str(err).splitlines()[0])
+        return
+    if path is None:
+        run.notes.append("no ground truth in the bag: the map's wall recall is not measured")
+
+
+def _map_rows(run):
+    """Key-figure rows of the map scores (issue 15), each against its goal."""
+    from apf_explorer.analysis import map_scores
+    s = run.map_scores
+    if s is None:
+        return [("Map scores", "not measured (no map or no world)", None)]
+    rows = []
+    keys = ("precision", "recall", "false_occupied", "displacement_m")
+    for key, (name, measured, met) in zip(keys, map_scores.check(s)):
+        rows.append(("Map %s" % name[4:], "%s (%s)" % (measured, "met" if met else "MISSED"),
+                     getattr(s, key)))
+    rows.append(("Map wall displacement max [m]", _fmt(s.displacement_max_m),
+                 s.displacement_max_m))
+    return rows
 
 
 # --------------------------------------------------------------------------- writing
@@ -503,6 +548,7 @@ def key_figures(run):
     minima = run.local_minima
     rows.append(("Local minima", "not recorded" if minima is None else str(minima), minima))
     rows.append(("Real-time factor, mean", _fmt(run.rtf, 2), run.rtf))
+    rows += _map_rows(run)
     if run.markers_seen:
         rows.append(("ArUco ids seen (first time [s])",
                      ", ".join("%d (%.1f)" % (k, v) for k, v in sorted(run.markers_seen.items(),
@@ -545,17 +591,21 @@ def _run_json(run):
         "figures": [f.file for f in run.figures],
         "notes": run.notes,
         "result": run.result,
+        "map_scores": run.map_scores.as_dict() if run.map_scores is not None else None,
     }
 
 
-def write_report(runs, out_dir, footprints=(), markers=(), map_yaml=None, world_note=""):
+def write_report(runs, out_dir, footprints=(), markers=(), map_yaml=None, world_note="",
+                 truth=None):
     """Draw the figures of ``runs`` (RunAnalysis list, first = main) into ``out_dir`` and
-    write report.md and analysis.json there. Returns (report path, [figure paths])."""
+    write report.md and analysis.json there (the maps scored against ``truth``, a
+    map_scores.TrueWorld, when given). Returns (report path, [figure paths])."""
     from apf_explorer.analysis import figures as F
     os.makedirs(out_dir, exist_ok=True)
     for i, run in enumerate(runs):
         prefix = "" if i == 0 else _slug(run.label) + "_"
-        draw_run(run, out_dir, footprints, markers, map_yaml if i == 0 else None, prefix)
+        draw_run(run, out_dir, footprints, markers, map_yaml if i == 0 else None, prefix,
+                 truth)
     combined = None
     with_error = [r for r in runs if r.odom_error is not None]
     if len(runs) > 1 and with_error:
