@@ -32,8 +32,8 @@ report (:mod:`.report`) and test/unit/test_map_scores.py.
 """
 import math
 import os
-from dataclasses import asdict, dataclass, field
-from typing import List, Optional
+from dataclasses import asdict, dataclass
+from typing import Optional
 
 import numpy as np
 

@@ -41,9 +41,9 @@ import time
 from dataclasses import asdict
 
 from apf_explorer.analysis import map_scores
-from apf_explorer.analysis.mission_checks import (HOME_TOLERANCE, bag_of, check_mission,
-                                                  contacts_cell, marked, read_bag_truth,
-                                                  row_fields, world_base)
+from apf_explorer.analysis.mission_checks import (CONTACT_LIMIT, HOME_TOLERANCE, bag_of,
+                                                  check_mission, contacts_cell, marked,
+                                                  read_bag_truth, row_fields, world_base)
 from apf_explorer.analysis.perf import machine_info
 from apf_explorer.analysis.runner import expected_outcome, run_mission
 from apf_explorer.errors import ArgumentParser, UserError
@@ -60,7 +60,7 @@ LOCKSTEP_PARAM = "/sim/lockstep_topics"      # the simulator's, as the launch se
 #: Issue 5's goal (in the original world): the worst case ...
 WORST_CASE_ID = 8
 WORST_CASE_LIMIT = 200.0        # [s] simulated
-from apf_explorer.analysis.mission_checks import CONTACT_LIMIT  # noqa: E402 - 0 contacts
+#: ... with zero contacts (every mission here): mission_checks.CONTACT_LIMIT
 #: The technical report's worst-case run (chapter 8: "The whole simulation lasts 316 s").
 REPORT_SIM_TIME = {8: 316.0}
 
