@@ -262,7 +262,7 @@ def table(rows, goals, original_world=True):
                      % (mid, "-" if sim is None else "%.1f s" % sim, ref, WORST_CASE_LIMIT,
                         CONTACT_LIMIT))
     for name, got, met in goals:
-        lines.append("goal %-32s %-22s %s" % (name, got,
+        lines.append("goal %-40s %-22s %s" % (name, got,
                                                {True: "met", False: "MISSED",
                                                 None: "not measured"}[met]))
     return lines
