@@ -10,10 +10,31 @@ if [ ! -f "$_apf_ws/devel/setup.bash" ]; then
   unset _apf_root _apf_ws
   return 1 2>/dev/null || exit 1
 fi
+# Loopback only unless the user chose an address before sourcing (README: across
+# machines): ROS_IP and ROS_HOSTNAME 127.0.0.1 make rospy, the master and roscpp's
+# TCPROS bind loopback, and the bind shim on LD_PRELOAD (apf_explorer.loopback) does it
+# for roscpp's XML-RPC servers. Fails closed: without the shim nothing is set up (the
+# module prints the shim's path, nothing when the user chose another address, or one
+# line and status 2).
+_apf_shim="$(PYTHONPATH="$_apf_root/src" /usr/bin/python3 -m apf_explorer.loopback)" || {
+  unset _apf_root _apf_ws _apf_shim
+  return 1 2>/dev/null || exit 1
+}
 source "$_apf_ws/devel/setup.bash"
+if [ -z "${ROS_IP+set}${ROS_HOSTNAME+set}" ]; then
+  export ROS_IP=127.0.0.1 ROS_HOSTNAME=127.0.0.1
+fi
+if [ -n "$_apf_shim" ]; then
+  _apf_preload="$(set -f; IFS=:; for p in ${LD_PRELOAD:-}; do case "$p" in ""|*/loopback_bind_*) ;; *) printf %s: "$p" ;; esac; done)"
+  export LD_PRELOAD="$_apf_preload$_apf_shim"
+fi
 export VIRTUAL_ENV="$_apf_root/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
-# catkin's relay scripts run /usr/bin/python3; give it the venv's packages too.
+# catkin's relay scripts run /usr/bin/python3; give it the venv's packages too. No empty
+# entry (an empty entry is the current folder on sys.path).
 _apf_site="$("$VIRTUAL_ENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-export PYTHONPATH="$_apf_root/src:$PYTHONPATH:$_apf_site"
-unset _apf_root _apf_site _apf_ws
+PYTHONPATH="$(set -f; IFS=:; seen=:; for p in "$_apf_root/src" ${PYTHONPATH:-} "$_apf_site"; do
+  case "$seen" in *":$p:"*) continue ;; esac
+  [ -n "$p" ] && seen="$seen$p:" && printf %s: "$p"; done)"
+export PYTHONPATH="${PYTHONPATH%:}"
+unset _apf_root _apf_site _apf_ws _apf_shim _apf_preload

@@ -18,7 +18,9 @@ setup(**generate_distutils_setup(
     ],
     package_dir={'': 'src'},
     # C kernels compiled from these sources at run time (apf_explorer.ckernel): the
-    # global planner's A* and the camera's per-pixel stage (KERNEL_SOURCE beside each)
-    package_data={'apf_explorer.navigation': ['astar_kernel.c'],
+    # global planner's A*, the camera's and the lidar's stages (KERNEL_SOURCE beside each)
+    # and the loopback bind shim (apf_explorer.loopback, preloaded into ROS processes)
+    package_data={'apf_explorer': ['loopback_bind.c'],
+                  'apf_explorer.navigation': ['astar_kernel.c'],
                   'apf_explorer.sim': ['raycam_kernel.c', 'raycast2d_kernel.c']},
 ))

@@ -14,10 +14,12 @@ mission's outcome: the supervisor's result.json, or when the launch ended before
 supervisor wrote one, the error the failing node left on the parameter server
 (apf_explorer.errors.node_errors); the demo then writes the aborted result.json itself,
 so the run folder always says what happened. Ctrl-C, SIGTERM or SIGHUP stop every
-process the demo started (apf_explorer.testing.rosenv).
+process the demo started (apf_explorer.testing.rosenv); a demo started with SIGINT
+ignored (a background job) says so in one line on stderr, since Ctrl-C would not stop it.
 """
 import math
 import os
+import signal
 import sys
 import time
 
@@ -198,6 +200,16 @@ def _mission_launch(marker_id, real_time_factor, world, run_dir, wall_timeout):
     return launch, errors
 
 
+def warn_if_sigint_ignored(prog):
+    """One line on stderr when this process started with SIGINT ignored (a background job
+    of a shell, nohup, some CI runners): the ignore is kept, as the starter asked, but
+    Ctrl-C will not stop the run; SIGTERM and SIGHUP still do."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        sys.stderr.write("%s: warning: started with SIGINT ignored (a background job?): Ctrl-C "
+                         "will not stop it; kill -TERM %d will\n" % (prog, os.getpid()))
+        sys.stderr.flush()
+
+
 def checked_marker_id(text):
     """--marker-id: an integer id in 0..1023 (the navigation node's own check)."""
     from apf_explorer.navigation.mission import ARUCO_ORIGINAL_MAX_ID, parse_marker_id
@@ -226,6 +238,7 @@ def main(argv=None):
         parser.error("--wall-timeout=%r: expected seconds > 0" % args.wall_timeout)
     # roslaunch runs the nodes in ROS_HOME: a relative path would be looked up there
     args.world = os.path.abspath(args.world) if args.world else ""
+    warn_if_sigint_ignored("demo")
     if args.sim_only:
         run_main(lambda: run_demo(args.real_time_factor, args.world), "demo")
     run_main(lambda: run_mission(checked_marker_id(args.marker_id), args.real_time_factor,

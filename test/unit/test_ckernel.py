@@ -37,6 +37,7 @@ def test_no_compiler_or_a_broken_source_gives_none(tmp_path, monkeypatch):
     assert ckernel.load(broken, "twice", ctypes.c_int, [ctypes.c_int]) is None
     assert not any(n.endswith(".so") for n in os.listdir(ckernel.cache_dir()))
     monkeypatch.setattr(ckernel, "_loaded", {})
+    monkeypatch.delenv("CC", raising=False)
     monkeypatch.setattr(ckernel.shutil, "which", lambda name: None)
     good = str(tmp_path / "other.c")
     open(good, "w").write("int twice(int x) { return 2 * x; }\n")

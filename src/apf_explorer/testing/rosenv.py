@@ -13,96 +13,27 @@ ROS_IP, ROS_HOME, ROS_LOG_DIR, APF_ROSENV, LD_PRELOAD; ROS_HOSTNAME removed) and
 and SIGHUP raise SystemExit; :meth:`RosEnv.stop` puts both back as they were before
 :meth:`RosEnv.start`.
 
-Nothing listens on other interfaces: rospy and the master bind to ROS_IP, but roscpp's
-XML-RPC server (xmlrpcpp: rosout, robot_state_publisher, rosbag's recorder) always binds
-INADDR_ANY, whatever ROS_IP says (ros_comm utilities/xmlrpcpp/src/XmlRpcSocket.cpp). So
-the processes get a tiny LD_PRELOAD library (C source below, built once with the
-system's C compiler, which catkin needs anyway, into ~/.cache/apf_explorer) whose
-``bind()`` turns the wildcard address into the loopback one. Without a compiler it
-warns once and carries on.
+Nothing listens on other interfaces (apf_explorer.loopback): ROS_IP=127.0.0.1 makes
+rospy and the master bind loopback, and the processes get the loopback bind shim on
+LD_PRELOAD for roscpp's XML-RPC servers, which bind every interface whatever ROS_IP
+says. It fails closed: when the shim cannot be built, RosEnv() raises a one-line
+LoopbackError (a UserError) and starts nothing.
 """
-import hashlib
 import os
 import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import time
 import uuid
+
+from apf_explorer import loopback
 
 #: this process's environment variables that :meth:`RosEnv.start` sets or removes
 _ENV_KEYS = ("ROS_MASTER_URI", "ROS_IP", "ROS_HOME", "ROS_LOG_DIR", "APF_ROSENV",
              "ROS_HOSTNAME", "LD_PRELOAD")
 #: the signals :meth:`RosEnv.start` turns into SystemExit
 _EXIT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
-
-#: ``bind()`` to the wildcard address (IPv4 or IPv6) becomes ``bind()`` to loopback.
-LOOPBACK_BIND_C = r"""
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <netinet/in.h>
-#include <string.h>
-#include <sys/socket.h>
-
-typedef int (*bind_fn)(int, const struct sockaddr *, socklen_t);
-
-int bind(int fd, const struct sockaddr *addr, socklen_t len)
-{
-    static bind_fn real_bind;
-    if (!real_bind)
-        real_bind = (bind_fn)dlsym(RTLD_NEXT, "bind");
-    if (addr && addr->sa_family == AF_INET && len >= (socklen_t)sizeof(struct sockaddr_in)) {
-        struct sockaddr_in in4;
-        memcpy(&in4, addr, sizeof in4);
-        if (in4.sin_addr.s_addr == htonl(INADDR_ANY)) {
-            in4.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-            return real_bind(fd, (const struct sockaddr *)&in4, sizeof in4);
-        }
-    } else if (addr && addr->sa_family == AF_INET6
-               && len >= (socklen_t)sizeof(struct sockaddr_in6)) {
-        struct sockaddr_in6 in6;
-        memcpy(&in6, addr, sizeof in6);
-        if (memcmp(&in6.sin6_addr, &in6addr_any, sizeof in6addr_any) == 0) {
-            in6.sin6_addr = in6addr_loopback;
-            return real_bind(fd, (const struct sockaddr *)&in6, sizeof in6);
-        }
-    }
-    return real_bind(fd, addr, len);
-}
-"""
-_warned = []
-
-
-def loopback_bind_library():
-    """Path of the built LD_PRELOAD library (built on first use), or None if it cannot
-    be built (then one warning on stderr)."""
-    digest = hashlib.sha256(LOOPBACK_BIND_C.encode()).hexdigest()[:12]
-    cache = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
-                         "apf_explorer")
-    lib = os.path.join(cache, "loopback_bind-%s.so" % digest)
-    if os.path.exists(lib):
-        return lib
-    try:
-        os.makedirs(cache, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=cache) as tmp:
-            src = os.path.join(tmp, "loopback_bind.c")
-            with open(src, "w") as fh:
-                fh.write(LOOPBACK_BIND_C)
-            out = os.path.join(tmp, "lib.so")
-            build = subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-o", out, src, "-ldl"],
-                                   capture_output=True, text=True, timeout=120)
-            if build.returncode != 0:
-                raise OSError(build.stderr.strip().splitlines()[-1:] or "cc failed")
-            os.replace(out, lib)
-        return lib
-    except (OSError, subprocess.SubprocessError) as err:
-        if not _warned:
-            _warned.append(err)
-            sys.stderr.write("rosenv: warning: cannot build the loopback-bind library (%s): "
-                             "C++ nodes' XML-RPC servers will listen on all interfaces\n" % err)
-        return None
-
 
 def _stat(pid):
     """(state, ppid) of ``pid`` from /proc/<pid>/stat; OSError when it is gone."""
@@ -176,22 +107,19 @@ class RosEnv:
     initialised afterwards in this process talks to it.
     """
 
-    def __init__(self, log_dir=None, quiet=True, loopback_only=True):
+    def __init__(self, log_dir=None, quiet=True):
+        lib = loopback.shim_library()     # LoopbackError before anything is made
         self.port = free_port()
         self.uri = "http://127.0.0.1:%d" % self.port
         self.home = log_dir or tempfile.mkdtemp(prefix="apf_ros_")
         os.makedirs(self.home, exist_ok=True)
         self.quiet = quiet
         self.id = uuid.uuid4().hex
-        self.env = dict(os.environ, ROS_MASTER_URI=self.uri, ROS_IP="127.0.0.1",
+        self.env = dict(os.environ, ROS_MASTER_URI=self.uri, ROS_IP=loopback.LOOPBACK_IP,
                         ROS_HOME=self.home, ROS_LOG_DIR=os.path.join(self.home, "log"),
                         PYTHONUNBUFFERED="1", APF_ROSENV=self.id)
         self.env.pop("ROS_HOSTNAME", None)
-        lib = loopback_bind_library() if loopback_only else None
-        if lib:
-            preload = [p for p in self.env.get("LD_PRELOAD", "").split(":") if p and
-                       "loopback_bind-" not in p]
-            self.env["LD_PRELOAD"] = ":".join(preload + [lib])
+        self.env["LD_PRELOAD"] = loopback.with_shim(self.env.get("LD_PRELOAD"), lib)
         self.procs = []
         self._master = None
         self._saved_environ = None    # {name: value or None} before start()
@@ -219,11 +147,11 @@ class RosEnv:
         if self._saved_environ is None:
             self._saved_environ = {k: os.environ.get(k) for k in _ENV_KEYS}
         self._install_signal_handlers()
-        os.environ.update(ROS_MASTER_URI=self.uri, ROS_IP="127.0.0.1", ROS_HOME=self.home,
-                          ROS_LOG_DIR=self.env["ROS_LOG_DIR"], APF_ROSENV=self.id)
+        # LD_PRELOAD: what this process starts itself binds to loopback too
+        os.environ.update(ROS_MASTER_URI=self.uri, ROS_IP=self.env["ROS_IP"], ROS_HOME=self.home,
+                          ROS_LOG_DIR=self.env["ROS_LOG_DIR"], APF_ROSENV=self.id,
+                          LD_PRELOAD=self.env["LD_PRELOAD"])
         os.environ.pop("ROS_HOSTNAME", None)
-        if "LD_PRELOAD" in self.env:   # what this process starts itself binds to loopback too
-            os.environ["LD_PRELOAD"] = self.env["LD_PRELOAD"]
         self._master = self._spawn(["roscore", "-p", str(self.port)], "roscore.log")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
