@@ -8,6 +8,7 @@ The process checks read /proc: a run's processes are those whose environment car
 run's ROS_HOME (or, for the sim-only demo, the demo's descendants); a listening socket is
 a LISTEN row of /proc/net/tcp or tcp6 whose inode one of them holds.
 """
+import contextlib
 import glob
 import json
 import os
@@ -19,7 +20,7 @@ import time
 
 import pytest
 
-from apf_explorer.testing.rosenv import (RosEnv, descendants, process_alive,
+from apf_explorer.testing.rosenv import (RosEnv, descendants, free_port, process_alive,
                                          processes_with_env, wait_gone)
 
 PKG = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -42,19 +43,30 @@ def _environ(pid):
                     for item in fh.read().split(b"\0") if b"=" in item)
 
 
-def listening_sockets(pids):
-    """{pid: [(local address hex, port)]} of the TCP sockets in LISTEN the pids hold."""
+def _socket_table(pid):
+    """{inode: (protocol, local address hex, port)} of the sockets that accept from anyone
+    in ``pid``'s network namespace: TCP in LISTEN, UDP bound and unconnected (a connected
+    UDP socket, e.g. a resolver's, only hears its peer)."""
     table = {}
-    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(name) as fh:
+    for proto in ("tcp", "tcp6", "udp", "udp6"):
+        with open("/proc/%d/net/%s" % (pid, proto)) as fh:
             for row in fh.readlines()[1:]:
                 f = row.split()
-                if f[3] == "0A":
+                listening = (f[3] == "0A" if proto.startswith("tcp")
+                             else f[3] == "07" and f[2].endswith(":0000"))
+                if listening:
                     addr, port = f[1].split(":")
-                    table[f[9]] = (addr, int(port, 16))
+                    table[f[9]] = (proto, addr, int(port, 16))
+    return table
+
+
+def listening_sockets(pids):
+    """{pid: [(protocol, local address hex, port)]} of the TCP and UDP sockets the pids
+    hold that accept from anyone (:func:`_socket_table`)."""
     out = {}
     for pid in pids:
         try:
+            table = _socket_table(pid)
             fds = os.listdir("/proc/%d/fd" % pid)
         except OSError:
             continue
@@ -90,6 +102,18 @@ def sigint_as_on_a_terminal():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@contextlib.contextmanager
+def sigint_ignored():
+    """SIGINT ignored in this process meanwhile, as in a suite started from a background
+    job: the Ctrl-C test starts its child in here, so it passes or fails the same way
+    however the suite was started (from a terminal SIGINT is at its default)."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def stop_demo(demo, run_pids):
     """After a failure: interrupt the demo as a user would, then kill what is left."""
     if demo.poll() is None:
@@ -108,12 +132,14 @@ def stop_demo(demo, run_pids):
 
 
 def check_loopback_only(pids, master_port):
-    """Every listening socket of ``pids`` is on 127.0.0.1 (or ::1), the master's among them."""
+    """Every listening TCP and UDP socket of ``pids`` is on 127.0.0.1 (or ::1), the
+    master's among them."""
     socks = listening_sockets(pids)
     wrong = {"%d %s" % (pid, _cmdline(pid)[:80]): s for pid, s in socks.items()
-             if any(addr not in LOOPBACK for addr, _ in s)}
+             if any(addr not in LOOPBACK for _, addr, _ in s)}
     assert not wrong, "listening on other interfaces: %s" % wrong
-    assert any(port == master_port for s in socks.values() for _, port in s), socks
+    assert any(port == master_port for s in socks.values() for proto, _, port in s
+               if proto.startswith("tcp")), socks
     return socks
 
 
@@ -127,15 +153,18 @@ def test_demo_listens_on_loopback_only_and_ctrl_c_leaves_nothing(tmp_path):
     out = open(tmp_path / "demo.out", "w")
     # -u: the test reads the demo's lines as they come; a child's stdout to a file is
     # block-buffered unless the environment happens to set PYTHONUNBUFFERED
-    demo = subprocess.Popen([sys.executable, "-u", "-m", "apf_explorer.demo", "--marker-id", "8",
-                             "--run-dir", str(run_dir)], stdout=out, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=sigint_as_on_a_terminal)
+    with sigint_ignored():
+        demo = subprocess.Popen([sys.executable, "-u", "-m", "apf_explorer.demo", "--marker-id",
+                                 "8", "--run-dir", str(run_dir)], stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True, preexec_fn=sigint_as_on_a_terminal)
     try:
         def under_way():        # a status line at a simulated time past 1 s
             text = (tmp_path / "demo.out").read_text()
             return any(float(t) > 1.0 for t in re.findall(r"\[\s*([\d.]+) s sim\]", text))
         wait_for(under_way, WAIT, "the demo's mission to be under way")
+        # the demo says so when Ctrl-C cannot stop it (demo.warn_if_sigint_ignored)
+        assert "started with SIGINT ignored" not in (tmp_path / "demo.out").read_text()
         pids = set(processes_with_env("ROS_HOME", home))
         cmds = {pid: _cmdline(pid) for pid in pids}
         names = " ".join(cmds.values())
@@ -187,6 +216,58 @@ def test_sigterm_to_the_sim_only_demo_leaves_nothing(tmp_path):
     assert status == 128 + signal.SIGTERM, (tmp_path / "demo.out").read_text()[-2000:]
     left = left_running(pids)
     assert not left, "left running after SIGTERM: %s" % left
+
+
+def test_a_launch_by_hand_after_env_sh_listens_on_loopback_only(tmp_path):
+    """The README's `source env.sh` then `roslaunch apf_explorer sim.launch`, by a user who
+    set no ROS_IP or ROS_HOSTNAME (here on a master port of its own): every listening TCP
+    and UDP socket of every process the launch started (roslaunch, the master, rosout,
+    the simulator, robot_state_publisher) is on 127.0.0.1 or ::1."""
+    import rosgraph
+    port = free_port()
+    home = str(tmp_path / "ros")
+    env = {k: v for k, v in os.environ.items() if k not in
+           ("ROS_IP", "ROS_HOSTNAME", "LD_PRELOAD", "ROS_MASTER_URI", "ROS_LOG_DIR", "APF_ROSENV")}
+    env["ROS_HOME"] = home
+    script = ('source "$1" && export ROS_MASTER_URI=http://127.0.0.1:$2 && '
+              'exec roslaunch -p "$2" apf_explorer sim.launch')
+    out = open(tmp_path / "launch.out", "w")
+    launch = subprocess.Popen(["bash", "-c", script, "bash", os.path.join(PKG, "env.sh"),
+                               str(port)], env=env, stdout=out, stderr=subprocess.STDOUT,
+                              stdin=subprocess.DEVNULL, start_new_session=True)
+    pids = set()
+    try:
+        master = rosgraph.Master("/hygiene_probe", master_uri="http://127.0.0.1:%d" % port)
+
+        def nodes_up():
+            try:
+                state = master.getSystemState()
+            except Exception:  # noqa: BLE001 - not up yet
+                return None
+            nodes = {n for kind in state for _, names in kind for n in names}
+            return {"/sim", "/robot_state_publisher", "/rosout"} <= nodes
+        wait_for(lambda: launch.poll() is not None or nodes_up(), WAIT, "the launch's nodes")
+        assert launch.poll() is None, (tmp_path / "launch.out").read_text()[-2000:]
+        time.sleep(2.0)         # every node past its start-up
+        pids = set(processes_with_env("ROS_HOME", home))
+        names = " ".join(_cmdline(p) for p in pids)
+        for part in ("roslaunch", "rosmaster", "rosout", "__name:=sim", "robot_state_publisher"):
+            assert part in names, (part, names)
+        for pid in pids:
+            child_env = _environ(pid)
+            assert child_env.get("ROS_IP") == "127.0.0.1", _cmdline(pid)
+            assert "loopback_bind_" in child_env.get("LD_PRELOAD", ""), _cmdline(pid)
+        check_loopback_only(pids, port)
+    finally:
+        RosEnv.terminate(launch)
+        out.close()
+        left = left_running(pids | set(processes_with_env("ROS_HOME", home)), timeout=10.0)
+        for pid in left:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    assert not left, "left running after the launch's Ctrl-C: %s" % left
 
 
 # ------------------------------------------------------------------------ RosEnv itself
