@@ -19,6 +19,9 @@ tf_rate: 40.0                  # [Hz sim] /tf as this node asks the odometry for
                                #   (apf_explorer.simrate.request_rates; 0 = all 200 Hz): the
                                #   lidar's rate, so the poses fall on the scans' stamps
 warn_period: 5.0               # [s] throttle of repeated warnings
+min_valid_fraction: 0.5        # [-] a scan with fewer non-NaN ranges than this is missing data
+                               # (REP 117: NaN = no measurement, +-inf are measurements); such
+                               # scans and non-finite poses are refused, counted, warned about
 
 # -- map geometry ------------------------------------------------------------------------
 delta: 0.05          # [m] cell size (gmapping's default; 1/4 of the wall thickness)

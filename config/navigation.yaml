@@ -17,6 +17,18 @@ max_stale_time: 30.0     # [s] simulated; an input missing (or stale) this long 
                          # stepped, so its max_time would never come)
 warn_period: 2.0         # [s] throttle period of repeated warnings (and of the stopped
                          # status line's age while the stop lasts)
+markers_stale_timeout: 1.0  # [s] simulated; the ArUco id list (one per 10 Hz camera frame,
+                         # empty when nothing is read) older than this stops the wheels as
+                         # stale_timeout does for /odom and /scan, and past max_stale_time
+                         # ends the mission aborted: a dead detector is never not_found
+                         # (longer than stale_timeout: a frame's detection may lag)
+# Input messages with non-finite or absurd values are refused as missing data, counted
+# (refused_inputs in the result) and logged once per warn_period (apf_explorer.inputcheck):
+max_abs_position: 1000.0 # [m] an /odom position farther than this from the origin is absurd
+max_input_speed: 10.0    # [m/s] an /odom speed above this is absurd (the robot: ~1 m/s)
+min_valid_fraction: 0.5  # [-] a scan with fewer non-NaN ranges than this is missing data
+                         # (REP 117: NaN = no measurement; +-inf are measurements, so an
+                         # all-inf scan of open space is a valid one)
 odom_frame: odom         # frame of /odom's pose, of the goals and of the published setpoints
 base_frame: robot_footprint  # robot frame; the lidar's pose in it comes from tf
 tf_timeout: 10.0         # [s] to find the lidar's pose in tf at start

@@ -5,6 +5,10 @@
 rate: 200.0              # [Hz] simulated time; the report's 200 Hz, twice the controller's
 stale_timeout: 0.2       # [s] no encoder (or imu, in imu mode) message this long: hold the pose
 warn_period: 2.0         # [s] throttle period of repeated warnings
+max_wheel_speed: 100.0   # [rad/s] an encoder speed beyond this is absurd (10 m/s at r 0.1 m):
+                         # such a diff_wheels/vel message is refused as missing data
+quaternion_tolerance: 0.1  # [-] an imu orientation whose norm is farther than this from 1
+                         # (or not finite) is refused as missing data
 
 # -- yaw source ------------------------------------------------------------------------
 yaw_source: imu          # imu | encoders; set by the launch arg odometry:=imu|passive

@@ -77,6 +77,7 @@
   <node pkg="apf_explorer" type="mission_supervisor" name="mission_supervisor" output="screen"
         required="true">
     <remap from="/clock" to="/sim/coarse_clock"/>
+    <rosparam command="load" file="$(find apf_explorer)/config/supervisor.yaml"/>
     <param name="run_dir" type="str" value="$(arg run_dir)"/>
     <param name="record" value="$(arg record)"/>
     <param name="record_images" value="$(arg record_images)"/>

@@ -16,6 +16,12 @@ It owns the run folder of a mission and what happens around the navigation node:
 - exits 0 when the mission ended ``found`` or ``not_found``, 1 otherwise, which ends
   the launch (roslaunch itself exits 0 either way: wrappers read ``result.json``).
 
+Every node of the mission is watched (issue 15): once the mission has started, the nodes
+of ``~watch_nodes`` that are running then (a node not started, e.g. the mapping with
+mapping:=false, is not watched) are checked every ``~node_check_period`` wall seconds
+(registered with the master and their process answering, :class:`NodeWatch`); when one
+has died the mission ends ``aborted``, the reason and ``failed_node`` naming it.
+
 Bad input (a marker id, a world file or a parameter a node refuses): the node prints
 one line and exits 2, leaving the line on the parameter server
 (:func:`apf_explorer.errors.report_node_error`); the supervisor picks it up within a
@@ -105,11 +111,43 @@ def summary_table(result):
     return lines
 
 
+#: the nodes of launch/mission.launch besides the navigation (watched on its own) and
+#: this one; config/supervisor.yaml's watch_nodes
+DEFAULT_WATCH_NODES = ("/sim", "/odometry", "/aruco_marker_publisher", "/slam_gmapping",
+                       "/robot_state_publisher", "/path_publisher")
+
+
+class NodeWatch:
+    """Which node of the mission died, without ROS: ``alive(name)`` says whether a node
+    is registered and its process answers (apf_explorer.faults.graph.node_alive)."""
+
+    def __init__(self, names, alive):
+        self.names = tuple(names)
+        self._alive = alive
+        self.watched = None           # the names running at start(), None before it
+        self.not_running = ()
+
+    def start(self):
+        """Take the nodes running now as the mission's; returns (watched, not running)."""
+        up = [n for n in self.names if self._alive(n)]
+        self.watched = tuple(up)
+        self.not_running = tuple(n for n in self.names if n not in up)
+        return self.watched, self.not_running
+
+    def dead(self):
+        """The first watched node that is no longer alive, or None."""
+        for name in self.watched or ():
+            if not self._alive(name):
+                return name
+        return None
+
+
 class Supervisor:
     """See the module docstring. Params: ~run_dir (''), ~record (false), ~bag ('' = run
     folder/mission.bag),
     ~record_images (false), ~record_tf (false), ~record_config (config/record.yaml), ~analyze (true),
-    ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120)."""
+    ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120),
+    ~watch_nodes (DEFAULT_WATCH_NODES), ~node_check_period [s wall] (1.0)."""
 
     def __init__(self):
         import rospy
@@ -137,6 +175,12 @@ class Supervisor:
         self.save_map = P.checked(get, "~save_map", True, bool)
         self.progress_period = P.positive(get, "~progress_period", 0.5)
         self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
+        watch = P.checked(get, "~watch_nodes", list(DEFAULT_WATCH_NODES), list)
+        if not all(isinstance(n, str) and n.startswith("/") for n in watch):
+            raise P.ParamError("parameter ~watch_nodes=%r: expected a list of global node "
+                               "names (e.g. /odometry)" % (watch,))
+        self.node_check_period = P.positive(get, "~node_check_period", 1.0)
+        self.nodes = NodeWatch([n for n in watch if n != NAV_NODE], self._node_alive)
         topics = (checked_record_topics(self.record_config, self.record_images, self.record_tf)
                   if self.record else [])
         rates = ({} if self.record_full_rate or not topics
@@ -274,11 +318,27 @@ class Supervisor:
         """Registered with the master (lookupNode) and its process answering (a killed
         process stays registered): two small calls a second, not the master's whole
         system state."""
+        return self._node_alive(NAV_NODE)
+
+    def _node_alive(self, name):
         from apf_explorer.faults.graph import node_alive
         try:
-            return node_alive(NAV_NODE, "/mission_supervisor")
+            return node_alive(name, "/mission_supervisor")
         except Exception:  # noqa: BLE001 - master gone: the launch is ending
             return False
+
+    def _check_nodes(self):
+        """The name of a watched node that died, or None; starts watching once the
+        mission has started."""
+        if self.nodes.watched is None:
+            if not self.mission_started():
+                return None
+            watched, missing = self.nodes.start()
+            self._line("watching nodes %s%s" % (", ".join(watched) or "-",
+                                                "; not running: %s" % ", ".join(missing)
+                                                if missing else ""), final=True)
+            return None
+        return self.nodes.dead()
 
     # -- main ---------------------------------------------------------------------------------
     def run(self):
@@ -288,6 +348,8 @@ class Supervisor:
         last_print = 0.0
         last_plain = 0.0
         reason = None
+        died = None
+        last_nodes = 0.0
         while not rospy.is_shutdown():
             time.sleep(0.1)
             with self._lock:
@@ -311,6 +373,14 @@ class Supervisor:
                     reason = "the navigation node did not start within %.0f s" % self.startup_timeout
                     break
                 last_print = now
+            if now - last_nodes >= self.node_check_period:
+                last_nodes = now
+                died = self._check_nodes()
+                if died is not None:
+                    time.sleep(1.0)            # a node error or result on its way
+                    with self._lock:
+                        result = self.result
+                    break
             if self.tty:    # in place, once the navigation node is past its prompt
                 if self.started and now - last_plain >= self.progress_period:
                     self._line(self._progress())
@@ -321,8 +391,15 @@ class Supervisor:
         if result is None:
             # after a shutdown too: roslaunch ends everything when the simulator dies
             error = self._check_node_errors()
-            result = (self._result_from_error(error) if error is not None
-                      else self._result_from_navigation(reason))
+            if error is not None:
+                result = self._result_from_error(error)
+            elif died is not None:
+                result = {"outcome": "aborted",
+                          "reason": "node %s died (its process is gone): mission aborted "
+                                    "by the supervisor" % died,
+                          "failed_node": died, "sim_time_s": round(rospy.get_time(), 3)}
+            else:
+                result = self._result_from_navigation(reason)
         return self.finish(result)
 
     def _result_from_error(self, error):

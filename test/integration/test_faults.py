@@ -18,9 +18,10 @@ the simulator ends with the navigation node, a moment after the zero command, be
 the robot has braked, so its last ground truth cannot show a robot at rest.)
 
 Run B, the whole mission.launch for marker 8 with mapping off and faults:=<schedule>:
-the odometry node is SIGKILLed at 5 s (the navigation must stop the wheels, safety
-stop), the navigation node at 8 s (the launch must end by itself and result.json say
-aborted).
+the odometry node is SIGKILLed at 5 s. The supervisor watches every node of the mission
+(issue 15): the launch must end by itself, result.json aborted naming /odometry; until
+it ends the robot must not drive on (the navigation's stale-input stop, or the end of
+the launch, within the staleness limit + 0.1 s of the last /odom).
 
 Bounds: the issue's "zero wheel speeds within 0.1 s simulated of the staleness limit",
 the limit being config/navigation.yaml's stale_timeout (0.3 s). Times are simulated
@@ -58,7 +59,6 @@ SCAN_LOSS = (8.0, 3.0)    # (start, duration) [s simulated]
 ODOM_LOSS = (20.0, 3.0)
 SLIP = (12.0, 1.0)
 KILL_ODOMETRY = 5.0
-KILL_NAVIGATION = 8.0
 
 
 def write_schedule(path, entries):
@@ -298,8 +298,7 @@ def test_noise_drift_and_slip_mission_ends_with_a_reason_robot_stopped(noise_run
 def kill_run(ros_env, tmp_path_factory):
     tmp = tmp_path_factory.mktemp('faults_kill')
     schedule = write_schedule(tmp / 'kill.yaml', [
-        {'kind': 'kill_node', 'start': KILL_ODOMETRY, 'node': '/odometry'},
-        {'kind': 'kill_node', 'start': KILL_NAVIGATION, 'node': '/mobile_navigation_node'}])
+        {'kind': 'kill_node', 'start': KILL_ODOMETRY, 'node': '/odometry'}])
     run_dir = tmp / 'run'
     logs = {'wheels': Wheels(),
             'status': TopicLog('/mission/status', String),
@@ -323,29 +322,27 @@ def kill_run(ros_env, tmp_path_factory):
     unregister_all(logs)
 
 
-def test_odometry_killed_navigation_stops_the_robot(kill_run):
+def test_odometry_killed_the_robot_does_not_drive_on(kill_run):
     events = [m.data for m in kill_run['events'].messages()]
     assert any('kill_node#1 /odometry: SIGKILL sent' in e for e in events), events
     last = kill_run['odom'].stamps()
-    last = [s for s in last if s < KILL_NAVIGATION]
     assert last, "no /odom at all"
     died = last[-1]
     assert KILL_ODOMETRY <= died < KILL_ODOMETRY + 0.5, died
-    moving, t_zero, _ = reaction(kill_run['wheels'], died, KILL_NAVIGATION)
-    assert moving, "the robot was not driving when the odometry was killed"
-    assert t_zero is not None, "the wheels were not held at zero after the odometry died"
-    print("odometry killed at %.3f s (last /odom %.3f s): zero wheel commands at %.3f s, "
-          "%.3f s after the last /odom" % (KILL_ODOMETRY, died, t_zero, t_zero - died))
-    assert t_zero - died <= STALE + REACTION
-    texts = statuses(kill_run['status'], died, KILL_NAVIGATION)
-    assert any(s.startswith('stopped') and 'no /odom' in s for _, s in texts), texts
+    cmds = kill_run['wheels'].commands()
+    before = [abs(l) + abs(r) for t, l, r in cmds if died - 1.0 <= t < died]
+    assert before and max(before) > 0.1, "the robot was not driving when the odometry died"
+    # zero from the staleness limit on, for as long as the launch ran (it may end first)
+    late = [(t, l, r) for t, l, r in cmds if t > died + STALE + REACTION]
+    assert all(l == 0.0 and r == 0.0 for _, l, r in late), late[:5]
+    print("odometry killed at %.3f s (last /odom %.3f s): %d wheel commands after %.3f s, "
+          "all zero" % (KILL_ODOMETRY, died, len(late), died + STALE + REACTION))
 
 
-def test_navigation_killed_launch_ends_result_aborted(kill_run):
-    events = [m.data for m in kill_run['events'].messages()]
-    assert any('kill_node#2 /mobile_navigation_node: SIGKILL sent' in e for e in events), events
-    assert kill_run['ended'], "mission.launch did not end after the navigation node was killed"
+def test_odometry_killed_supervisor_ends_the_mission_aborted_naming_it(kill_run):
+    assert kill_run['ended'], "mission.launch did not end after the odometry was killed"
     result = kill_run['result']
     assert result is not None, kill_run['log'][-3000:]
     assert result['outcome'] == 'aborted', result
-    assert 'navigation' in result['reason'], result
+    assert result.get('failed_node') == '/odometry', result
+    assert '/odometry' in result['reason'] and 'died' in result['reason'], result

@@ -165,6 +165,39 @@ def test_non_finite_command_is_dropped(sim):
     gt.unregister()
 
 
+COMMAND_TIMEOUT = 0.5    # [s] simulated: config/sim.yaml's command_timeout (diff_drive_controller's)
+SPIN_DOWN = 0.3          # [s] simulated: 5 rad/s to below 1 rad/s once the wheel is commanded 0
+                         # (the wheel PID at its torque limit takes ~0.1 s) plus the test
+                         # clock's lag behind the simulator's
+
+
+def _wheel_speeds(log, t0):
+    """[(stamp, max |wheel speed|)] of /joint_states from t0 on."""
+    return [(m.header.stamp.to_sec(), max(abs(v) for v in m.velocity))
+            for m in log.messages() if m.header.stamp.to_sec() >= t0]
+
+
+@pytest.mark.parametrize("after", ["silence", "nan"])
+def test_silent_or_nan_commands_stop_the_wheels_after_the_timeout(sim, after):
+    """Issue 15: no finite command for command_timeout sets the wheels to 0."""
+    reset_sim()
+    js = TopicLog("/joint_states", JointState)
+    sim.hold(5.0, 5.0, 1.0)
+    t_last = rospy.get_time()               # the last finite command (test's clock)
+    if after == "nan":
+        sim.hold(float("nan"), float("nan"), COMMAND_TIMEOUT + SPIN_DOWN + 0.5)
+    else:
+        wait_sim(COMMAND_TIMEOUT + SPIN_DOWN + 0.5)
+    speeds = _wheel_speeds(js, t_last)
+    js.unregister()
+    # still driving just before the timeout (the last command holds until then) ...
+    before = [v for t, v in speeds if t <= t_last + COMMAND_TIMEOUT - 0.05]
+    assert before and min(before) > 4.0, before[-5:]
+    # ... stopped just after it
+    after_t = [v for t, v in speeds if t >= t_last + COMMAND_TIMEOUT + SPIN_DOWN]
+    assert after_t and max(after_t) < 1.0, after_t[:5]
+
+
 def test_reset_and_pause(sim):
     sim.hold(5.0, 5.0, 1.0)
     reset_sim()

@@ -364,6 +364,7 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     """A NavigationNode without ROS (rospy's clock and logging faked) whose planner and
     controller loops are ``planner`` and ``controller``."""
     import threading
+    from apf_explorer import inputcheck
     from apf_explorer.navigation.safety import InputWatch
     node = navnode.NavigationNode.__new__(navnode.NavigationNode)
     node.mission, _ = default_mission(8)
@@ -372,6 +373,7 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     node._finished = threading.Event()
     node._failure = node._exit_reason = node._wall_start = node._status_text = None
     node.watch = InputWatch(0.3)
+    node.refusals = inputcheck.Refusals()
     for name in ('p_left', 'p_right', 'p_status', 'p_result'):
         setattr(node, name, FakePublisher())
     node._planner_loop, node._controller_loop = planner, controller

@@ -49,7 +49,8 @@ def test_rate_rows_from_a_bag_and_extra_times():
     assert by[rates.CAMERA].ok and by[rates.CAMERA].rate == pytest.approx(10.0)
     assert by["/odom"].messages == 0 and not by["/odom"].ok
     assert [r.topic for r in rates.failures(rows)] == [
-        "/odom", "/navigation/setpoint", "/right_wheel_velocity_controller/command", "/imu",
+        "/odom", "/navigation/apf_force", "/navigation/setpoint",
+        "/right_wheel_velocity_controller/command", "/imu",
         "/joint_states"]
     lat = rates.latency_from_bag(bag, 2.0, 18.0)
     assert lat.count == 1601 and lat.mean == pytest.approx(0.02)

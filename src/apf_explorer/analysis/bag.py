@@ -193,6 +193,7 @@ FAST_DECODERS = {
     "nav_msgs/msg/Odometry": (("x", "y", "z", "yaw", "v", "w"), decode_odometry),
     "sensor_msgs/msg/Imu": (("yaw", "wz"), decode_imu),
     "geometry_msgs/msg/PointStamped": (("x", "y", "z"), decode_point_stamped),
+    "geometry_msgs/msg/Vector3Stamped": (("x", "y", "z"), decode_point_stamped),  # same layout
     "std_msgs/msg/Float64": (("data",), decode_float64),
     "std_msgs/msg/UInt32": (("data",), decode_uint32),
     "std_msgs/msg/Float32MultiArray": (None, decode_float32_multiarray),

@@ -2,8 +2,9 @@
 bench/rates).
 
 Every periodic loop of the stack is judged by the topic it publishes: the odometry by
-/odom (200 Hz), the planner by /navigation/setpoint (100 Hz), the controller by the wheel
-commands (100 Hz each), the simulator's sensors by /scan (40), /imu (150),
+/odom (200 Hz), the navigation's planner thread by /navigation/apf_force (100 Hz, stamped
+with each planner step's time), its controller thread by /navigation/setpoint (stamped,
+every controller cycle) and the wheel commands (100 Hz each), the simulator's sensors by /scan (40), /imu (150),
 /joint_states (50) and the camera (10). A rate is (n - 1) / (last - first) over the
 messages of a window of simulated time (:func:`apf_explorer.analysis.metrics.topic_rate`),
 on the header stamps where the message has one, else on the recorder's receive times
@@ -43,7 +44,8 @@ LATENCY = "/navigation/scan_to_command_latency"
 # (topic, loop, nominal rate [Hz, simulated])
 GOALS = (
     ("/odom", "odometry", 200.0),
-    ("/navigation/setpoint", "planner", 100.0),
+    ("/navigation/apf_force", "planner", 100.0),
+    ("/navigation/setpoint", "controller (setpoint)", 100.0),
     ("/left_wheel_velocity_controller/command", "controller (left wheel)", 100.0),
     ("/right_wheel_velocity_controller/command", "controller (right wheel)", 100.0),
     ("/scan", "lidar", 40.0),

@@ -23,6 +23,11 @@ Interface (relative names; launch/mapping.launch runs it in the root namespace):
 - broadcasts tf ``~map_frame -> ~odom_frame`` every ``~transform_publish_period``,
   stamped one period ahead (as slam_gmapping does), the identity until the first scan.
 
+Input refused as missing data (issue 15, :mod:`apf_explorer.inputcheck`): a scan with
+inconsistent header fields or fewer than ``~min_valid_fraction`` non-NaN ranges (REP 117:
++-inf are readings, NaN is none), and a non-finite odometry pose at a scan's stamp;
+counted (``refusals``) and warned about once per ``~warn_period``.
+
 Simulated time jumping back (/gazebo/reset_simulation): the tf buffer is cleared, the
 map is cleared and the correction returns to the identity - the odometry restarts at
 its initial pose, so a new run starts with a new map (the laser mounting found on the
@@ -41,7 +46,7 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap, GetMapResponse
 from std_msgs.msg import Float64
 
-from apf_explorer import params
+from apf_explorer import inputcheck, params
 from apf_explorer.errors import run_main
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
 from apf_explorer.simrate import request_rates
@@ -75,6 +80,9 @@ def read_params(get_param):
     p['tf_timeout'] = params.checked(get_param, '~tf_timeout', 0.5, minimum=0.0)
     p['tf_rate'] = params.checked(get_param, '~tf_rate', 40.0, minimum=0.0)
     p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
+    # issue 15: a scan with fewer non-NaN ranges than this is missing data (inputcheck)
+    p['min_valid_fraction'] = params.checked(get_param, '~min_valid_fraction', 0.5,
+                                             minimum=0.0, maximum=1.0)
     # map geometry
     p['delta'] = params.checked(get_param, '~delta', 0.05, minimum=0.005, maximum=1.0)
     for name, default in (('xmin', -12.0), ('ymin', -12.0), ('xmax', 12.0), ('ymax', 12.0)):
@@ -231,6 +239,7 @@ class SlamGmapping(object):
         self.grid = None
         self.warn_period = cfg['warn_period']
         self._lock = threading.Lock()  # correction, map message, reset
+        self.refusals = inputcheck.Refusals()   # refused scans and poses, counted
         self._correction = (0.0, 0.0, 0.0)
         self._map_msg = None
         self._last_map_stamp = None
@@ -399,8 +408,17 @@ class SlamGmapping(object):
         try:
             self.on_scan_bytes(msg._buff)
         except rawmsg.RawMessageError as err:
-            rospy.logwarn_throttle(self.warn_period, "slam_gmapping: a malformed scan (%s)"
-                                   % err)
+            self._refuse('scan', "malformed: %s" % err)
+
+    def _refuse(self, name, problem):
+        """A scan (or the pose for it) refused: counted, a warning once per warn_period."""
+        line = self.refusals.refuse(name, problem)
+        rospy.logwarn_throttle(self.warn_period, "slam_gmapping: " + line)
+
+    def _scan_problem(self, scan):
+        return inputcheck.scan_problem(scan.ranges, scan.angle_min, scan.angle_increment,
+                                       scan.range_min, scan.range_max,
+                                       self.cfg['min_valid_fraction'])
 
     def on_scan_bytes(self, buf):
         """One serialised sensor_msgs/LaserScan: its header is read, the odometry pose
@@ -420,15 +438,28 @@ class SlamGmapping(object):
                                    "odometry pose at the scan's stamp %.3f (%s)"
                                    % (stamp.to_sec(), err))
             return
+        if not all(math.isfinite(v) for v in odom_pose):
+            self._refuse('odometry pose (tf)', "non-finite pose %r at the scan's stamp"
+                         % (tuple(odom_pose),))
+            return
         scan = None
         if self.mapper is None:
             scan = rawmsg.read_scan(buf)
+            problem = self._scan_problem(scan)
+            if problem is not None:
+                self._refuse('scan', problem)
+                return
             self._make_mapper(scan)
         t_scan = stamp.to_sec()
         if self.mapper.due(t_scan, odom_pose):
             if scan is None:
                 scan = rawmsg.read_scan(buf)
-            self._process(scan, t_scan, odom_pose)
+                problem = self._scan_problem(scan)
+                if problem is not None:      # missing data: the next scan is due instead
+                    self._refuse('scan', problem)
+                    scan = None
+            if scan is not None:
+                self._process(scan, t_scan, odom_pose)
         self._maybe_publish_map(stamp)
 
     def _process(self, scan, t_scan, odom_pose):

@@ -17,7 +17,8 @@ Topics (relative names; the launch file runs the node in the root namespace, so
 - subscribes ``odom`` (nav_msgs/Odometry: pose in the odometry frame, twist in the
   child frame per REP 105; the only localisation), ``scan`` (sensor_msgs/LaserScan),
   ``aruco_marker_publisher/markers_list`` (std_msgs/UInt32MultiArray; every listed id
-  counts, not only index 0);
+  counts, not only index 0; the ArUco node sends one per camera frame, empty when it
+  reads nothing, so it is watched for staleness like /odom and /scan);
 - publishes ``left_wheel_velocity_controller/command`` and
   ``right_wheel_velocity_controller/command`` (std_msgs/Float64, rad/s),
   ``mission/status`` (std_msgs/String, latched: "<state> room=<room>: <detail>";
@@ -33,12 +34,18 @@ Topics (relative names; the launch file runs the node in the root namespace, so
   the /scan that fed that step; none while the stale-input stop holds the wheels),
   ``navigation/markers`` (visualization_msgs/MarkerArray: goals, the total APF force
   as an arrow, local-minimum events), ``navigation/odom_path`` (nav_msgs/Path of the
-  odometry).
+  odometry), ``navigation/apf_force`` (geometry_msgs/Vector3Stamped: the total APF force
+  f_t [m/s^2] of every planner step, stamped with the step's time, from the planner
+  thread: bench/rates measures the planner's own rate and lag on it).
 
-Safety: an input older than ``~stale_timeout`` holds the wheels at zero until it is
-fresh again (:class:`~apf_explorer.navigation.safety.InputWatch`); one older than
+Safety: an input older than ``~stale_timeout`` (the id list: ``~markers_stale_timeout``)
+holds the wheels at zero until it is fresh again
+(:class:`~apf_explorer.navigation.safety.InputWatch`); one older than
 ``~max_stale_time`` ends the mission ``aborted`` ("no /odom for 30.0 s ..."), the robot
-stopped. An exception in the planner or controller thread zeroes the wheels and ends the
+stopped: a dead ArUco node ends it so, never ``not_found``. A message with non-finite or
+absurd values (:mod:`apf_explorer.inputcheck`: a NaN pose, a scan of NaNs, an id beyond
+the dictionary) is refused as missing data, counted (``refused_inputs`` in the result)
+and logged once per ``~warn_period``. An exception in the planner or controller thread zeroes the wheels and ends the
 mission ``aborted`` with the error as the reason: one line on the screen, the traceback
 in the node's log file only.
 
@@ -56,13 +63,13 @@ import time
 import numpy as np
 
 import rospy
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, Float64, String, UInt32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from apf_explorer import params, rawmsg
+from apf_explorer import inputcheck, params, rawmsg
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.jsonio import write_json
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
@@ -80,6 +87,9 @@ from rospy.numpy_msg import numpy_msg
 from apf_explorer.navigation.global_planner import GlobalPlanner, GridMap, PlannerConfig
 
 PROG = 'navigation'
+#: the ArUco node's id list, published for every camera frame it processes (empty when
+#: it reads nothing): the input whose staleness says the detector is alive
+MARKERS_TOPIC = 'aruco_marker_publisher/markers_list'
 PROMPT = "Set the id to search among 8, 26 and 582: "
 PROFILES = ('default', 'report')
 _MISSING = object()
@@ -114,12 +124,19 @@ def read_params(get_param):
     p['planner_rate'] = pos(g, '~planner_rate', 100.0)
     p['controller_rate'] = pos(g, '~controller_rate', 100.0)
     p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
+    # issue 15: the ArUco id list is an input like /odom and /scan, with its own limit
+    p['markers_stale_timeout'] = pos(g, '~markers_stale_timeout', 1.0)
     p['max_stale_time'] = pos(g, '~max_stale_time', 30.0)
-    if p['max_stale_time'] <= p['stale_timeout']:
-        raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
-                                "~stale_timeout=%r [s]" % (p['max_stale_time'],
-                                                           p['stale_timeout']))
+    for key in ('stale_timeout', 'markers_stale_timeout'):
+        if p['max_stale_time'] <= p[key]:
+            raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
+                                    "~%s=%r [s]" % (p['max_stale_time'], key, p[key]))
     p['warn_period'] = pos(g, '~warn_period', 2.0)
+    # issue 15: absurd input refused (apf_explorer.inputcheck)
+    p['max_abs_position'] = pos(g, '~max_abs_position', 1000.0)
+    p['max_input_speed'] = pos(g, '~max_input_speed', 10.0)
+    p['min_valid_fraction'] = chk(g, '~min_valid_fraction', 0.5, float, minimum=0.0,
+                                  maximum=1.0)
     p['max_dt_factor'] = chk(g, '~max_dt_factor', 5.0, float, minimum=1.0)
     p['odom_frame'] = params.frame_id(g, '~odom_frame', 'odom')
     p['base_frame'] = params.frame_id(g, '~base_frame', 'robot_footprint')
@@ -248,6 +265,15 @@ def resolve_marker_id(get_param, stdin=None, stdout=None):
             stdout.write("%s\n" % err)
 
 
+def input_watch(cfg, odom, scan, markers):
+    """The stale-input watch of the node's three inputs (their resolved topic names):
+    /odom and /scan with ``~stale_timeout``, the ArUco id list with
+    ``~markers_stale_timeout``, all lost after ``~max_stale_time``."""
+    return InputWatch(cfg['stale_timeout'], (odom, scan, markers),
+                      report_period=cfg['warn_period'], give_up=cfg['max_stale_time'],
+                      limits={markers: cfg['markers_stale_timeout']})
+
+
 def _yaw(q):
     """Yaw of a geometry_msgs/Quaternion (transforms.quaternion_yaw of its fields)."""
     return quaternion_yaw((q.x, q.y, q.z, q.w))
@@ -283,9 +309,9 @@ class NavigationNode(object):
         self._cmd = None              # (latest mission Command, header stamp of its scan)
         self._odom_name = rospy.resolve_name('odom')
         self._scan_name = rospy.resolve_name('scan')
-        self.watch = InputWatch(self.stale, (self._odom_name, self._scan_name),
-                                report_period=self.warn_period,
-                                give_up=cfg['max_stale_time'])
+        self._markers_name = rospy.resolve_name(MARKERS_TOPIC)
+        self.watch = input_watch(cfg, self._odom_name, self._scan_name, self._markers_name)
+        self.refusals = inputcheck.Refusals()   # refused input messages, per topic
         self._status_lock = threading.Lock()
         self._finished = threading.Event()
         self._exit_reason = None      # a UserError of a thread, raised again by run()
@@ -313,14 +339,14 @@ class NavigationNode(object):
         self.p_setpoint = synchronous_publisher('navigation/setpoint', Odometry)
         self.p_error = synchronous_publisher('navigation/tracking_error', Float64)
         self.p_latency = synchronous_publisher('navigation/scan_to_command_latency', Float64)
+        self.p_force = synchronous_publisher('navigation/apf_force', Vector3Stamped)
         self.p_markers = rospy.Publisher('navigation/markers', MarkerArray, queue_size=2,
                                          latch=True)
         self.p_path = rospy.Publisher('navigation/odom_path', Path, queue_size=1, latch=True)
         # /odom (200 Hz) raw: the pose and twist are read from the bytes (apf_explorer.rawmsg)
         rospy.Subscriber('odom', rospy.AnyMsg, self._on_odom, queue_size=20, tcp_nodelay=True)
         rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
-        rospy.Subscriber('aruco_marker_publisher/markers_list', UInt32MultiArray,
-                         self._on_markers, queue_size=20)
+        rospy.Subscriber(MARKERS_TOPIC, UInt32MultiArray, self._on_markers, queue_size=20)
         if m['global_fallback']:      # issue 14: the grid for the global fallback
             rospy.Subscriber('map', numpy_msg(OccupancyGrid), self._on_map, queue_size=1)
         self._status_text = None
@@ -333,12 +359,16 @@ class NavigationNode(object):
         try:
             msg = rawmsg.read_odometry(raw._buff)
         except rawmsg.RawMessageError as err:
-            rospy.logwarn_throttle(self.warn_period, "navigation: dropping a malformed "
-                                   "odom message: %s" % err)
+            self._refuse(self._odom_name, "malformed: %s" % err)
             return
         (px, py, pz), q = msg.position, msg.orientation
-        yaw = quaternion_yaw(q)
         lin = msg.linear
+        problem = inputcheck.pose_problem(msg.position, q, lin, self.cfg['max_abs_position'],
+                                          self.cfg['max_input_speed'])
+        if problem is not None:
+            self._refuse(self._odom_name, problem)
+            return
+        yaw = quaternion_yaw(q)
         c, s = math.cos(yaw), math.sin(yaw)
         vx, vy = c * lin[0] - s * lin[1], s * lin[0] + c * lin[1]   # child -> odom frame
         now = rospy.get_time()
@@ -357,7 +387,20 @@ class NavigationNode(object):
             with self._lock:
                 self._path.poses.append(ps)
 
+    def _refuse(self, name, problem):
+        """A message of input ``name`` refused: counted, a warning once per warn_period;
+        the watch does not see it (missing data)."""
+        with self._lock:
+            line = self.refusals.refuse(name, problem)
+        rospy.logwarn_throttle(self.warn_period, "navigation: " + line)
+
     def _on_scan(self, msg):
+        problem = inputcheck.scan_problem(msg.ranges, msg.angle_min, msg.angle_increment,
+                                          msg.range_min, msg.range_max,
+                                          self.cfg['min_valid_fraction'])
+        if problem is not None:
+            self._refuse(self._scan_name, problem)
+            return
         now = rospy.get_time()
         with self._lock:
             odom = self._odom
@@ -388,8 +431,14 @@ class NavigationNode(object):
         self.mission.set_map(grid)
 
     def _on_markers(self, msg):
+        problem = inputcheck.ids_problem(msg.data, ARUCO_ORIGINAL_MAX_ID)
+        if problem is not None:
+            self._refuse(self._markers_name, problem)
+            return
+        now = rospy.get_time()
         with self._lock:
             self._ids.update(int(i) for i in msg.data)
+            self.watch.seen(self._markers_name, now)
 
     # -- helpers ------------------------------------------------------------------------
     def _publish_status(self):
@@ -487,6 +536,8 @@ class NavigationNode(object):
         last_t = None
         next_viz = 0.0
         viz_period = 1.0 / self.cfg['viz_rate']
+        force_msg = Vector3Stamped()          # the planner's own output, every step
+        force_msg.header.frame_id = self.cfg['odom_frame']
         self._publish_goals()
         self._wall_start = time.monotonic()
         while not rospy.is_shutdown() and not self._finished.is_set():
@@ -508,6 +559,9 @@ class NavigationNode(object):
                 cmd = self.mission.step(obs)
                 with self._lock:
                     self._cmd = (cmd, scan_stamp)
+                force_msg.header.stamp = rospy.Time.from_sec(now)
+                force_msg.vector.x, force_msg.vector.y = cmd.force
+                self.p_force.publish(force_msg)
                 self._publish_status()
                 if now >= next_viz:
                     next_viz = now + viz_period
@@ -683,6 +737,9 @@ class NavigationNode(object):
         self._publish_status()
         wall = None if self._wall_start is None else time.monotonic() - self._wall_start
         result = self.mission.result(wall)
+        with self._lock:
+            result['refused_inputs'] = dict(self.refusals.counts)
+            result['input_stops'] = self.watch.stops
         rospy.loginfo("navigation: %s", json.dumps(
             {k: v for k, v in result.items() if k != 'minima'}))
         self.p_result.publish(String(json.dumps(result)))

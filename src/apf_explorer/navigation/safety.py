@@ -18,7 +18,9 @@ while the wheels are held (its own time limit would never come).
 The age of an input is measured from the older of its receipt time and its header
 stamp, both in simulated time: a message that arrives late (a stamp far behind) is as
 stale as one that does not arrive, and a stamp in the future counts from its receipt.
-An input never received counts from the moment the watch started.
+An input without a header (the ArUco node's id list) counts from its receipt. An input
+never received counts from the moment the watch started. Each input may have its own
+stop limit (issue 15: the 10 Hz id list gets a longer one than the 200 Hz /odom).
 """
 from dataclasses import dataclass
 from typing import Optional, Tuple
@@ -31,16 +33,19 @@ class InputWatch:
     in the order they are checked, with the label used in messages (e.g. '/odom');
     ``report_period`` [s]: while stopped, :meth:`status_detail` refreshes the age it
     shows this often (so that the latched status does not change every cycle);
-    ``give_up`` [s] (> ``limit``, or None: never): an input older than this is lost,
-    see :meth:`lost`.
+    ``give_up`` [s] (> every limit, or None: never): an input older than this is lost,
+    see :meth:`lost`; ``limits``: {name: limit [s]} for the inputs whose stop limit is
+    not ``limit``.
     """
 
-    def __init__(self, limit, names=('/odom', '/scan'), report_period=2.0, give_up=None):
+    def __init__(self, limit, names=('/odom', '/scan'), report_period=2.0, give_up=None,
+                 limits=None):
         self.limit = float(limit)
-        self.give_up = None if give_up is None else float(give_up)
-        if self.give_up is not None and self.give_up <= self.limit:
-            raise ValueError("give_up=%r must exceed limit=%r" % (give_up, limit))
         self.names = tuple(names)
+        self.limits = {n: float((limits or {}).get(n, limit)) for n in self.names}
+        self.give_up = None if give_up is None else float(give_up)
+        if self.give_up is not None and self.give_up <= max(self.limits.values()):
+            raise ValueError("give_up=%r must exceed every limit %r" % (give_up, self.limits))
         self.report_period = float(report_period)
         self._last = {n: None for n in self.names}   # name -> time it counts from [s]
         self.start = None
@@ -71,7 +76,7 @@ class InputWatch:
             self.start = now
         for name in self.names:
             age = self.age(name, now)
-            if age > self.limit:
+            if age > self.limits[name]:
                 return name, age
         return None
 
@@ -117,7 +122,7 @@ class InputWatch:
         if self._last[name] is None:
             return "no %s yet (%.1f s, simulated): wheels stopped until it comes" % (name, age)
         return ("no %s for %.1f s (simulated; limit %.1f s): wheels stopped until it returns"
-                % (name, age, self.limit))
+                % (name, age, self.limits[name]))
 
 
 @dataclass

@@ -27,7 +27,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from apf_explorer import params, rawmsg
+from apf_explorer import inputcheck, params, rawmsg
 from apf_explorer.errors import run_main
 from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
 from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
@@ -76,6 +76,10 @@ def read_params(get_param):
                                 "must differ" % p['odom_frame'])
     p['stale_timeout'] = params.positive(get_param, '~stale_timeout', 0.2)
     p['warn_period'] = params.positive(get_param, '~warn_period', 2.0)
+    # issue 15: absurd input refused (apf_explorer.inputcheck)
+    p['max_wheel_speed'] = params.positive(get_param, '~max_wheel_speed', 100.0)
+    p['quaternion_tolerance'] = params.checked(get_param, '~quaternion_tolerance', 0.1, float,
+                                               minimum=0.0, maximum=1.0)
     for key, default in (('cov_initial_xy', 1e-6), ('cov_initial_yaw', 1e-6),
                          ('cov_k_distance', 1e-3), ('cov_k_angle', 2e-3),
                          ('cov_imu_yaw_rate', 1e-6), ('twist_var_v', 1e-4),
@@ -105,6 +109,9 @@ class OdometryNode(object):
     - ``~stale_timeout`` [s] 0.2: no encoder (or, with yaw_source imu, IMU) message for
       this long in simulated time holds the pose.
     - ``~warn_period`` [s] 2.0: throttle period of the repeated warnings.
+    - ``~max_wheel_speed`` [rad/s] 100.0: an encoder speed beyond this is absurd;
+      ``~quaternion_tolerance`` [-] 0.1: an IMU quaternion whose norm is farther from 1
+      is absurd (issue 15; both refused as below).
     - Covariance: ``~cov_initial_xy`` [m^2] 1e-6, ``~cov_initial_yaw`` [rad^2] 1e-6,
       ``~cov_k_distance`` [m^2/m] 1e-3, ``~cov_k_angle`` [rad^2/rad] 2e-3 (encoders),
       ``~cov_imu_yaw_rate`` [rad^2/s] 1e-6 (imu), ``~twist_var_v`` [(m/s)^2] 1e-4,
@@ -112,8 +119,10 @@ class OdometryNode(object):
 
     Behaviour: nothing is published before the first encoder message (and, with the
     IMU as yaw source, the first IMU message). Stale input holds the pose and publishes
-    it with zero twist. Malformed messages (fewer than 2 values, NaN/inf, a zero or
-    non-finite quaternion) are dropped with a throttled warning. If simulated time
+    it with zero twist. Malformed or absurd messages (fewer than 2 values, NaN/inf,
+    speeds beyond ~max_wheel_speed, a non-finite quaternion or one not of unit norm)
+    are dropped as missing data, counted (``refusals``) and warned about once per
+    warn_period. If simulated time
     goes backwards (/gazebo/reset_simulation) the state returns to the initial pose,
     the IMU reference is re-taken from the next IMU message and the node goes on.
     """
@@ -135,6 +144,7 @@ class OdometryNode(object):
         self._imu_stamp = None
         self._imu_first_yaw = None   # raw yaw of the first IMU message since (re)start
         self._last_time = None       # time of the previous loop iteration
+        self.refusals = inputcheck.Refusals()
 
         # Messages built once and refilled every cycle.
         self._odom = Odometry()
@@ -181,10 +191,11 @@ class OdometryNode(object):
             data = rawmsg.read_float32_array(raw._buff)
         except rawmsg.RawMessageError:
             data = ()
-        if len(data) < 2 or not (math.isfinite(data[0]) and math.isfinite(data[1])):
-            rospy.logwarn_throttle(self.warn_period, "odometry: dropping malformed "
-                                   "diff_wheels/vel message %r (need finite [left, right] "
-                                   "rad/s)" % (tuple(data[:4]),))
+        problem = ("%d values (need [left, right] rad/s)" % len(data) if len(data) < 2 else
+                   inputcheck.wheels_problem(float(data[0]), float(data[1]),
+                                             self.cfg['max_wheel_speed']))
+        if problem is not None:
+            self._refuse('diff_wheels/vel', problem)
             return
         now = rospy.Time.now()
         with self._lock:
@@ -194,12 +205,13 @@ class OdometryNode(object):
     def _on_imu(self, raw):
         try:
             _, (qx, qy, qz, qw) = rawmsg.read_imu_orientation(raw._buff)
-        except rawmsg.RawMessageError:
-            qx = qy = qz = qw = float('nan')
-        norm2 = qx * qx + qy * qy + qz * qz + qw * qw
-        if not (math.isfinite(norm2) and norm2 > 1e-12):
-            rospy.logwarn_throttle(self.warn_period, "odometry: dropping imu message "
-                                   "with an invalid orientation quaternion")
+        except rawmsg.RawMessageError as err:
+            self._refuse('imu', "malformed: %s" % err)
+            return
+        problem = inputcheck.quaternion_problem((qx, qy, qz, qw),
+                                                self.cfg['quaternion_tolerance'])
+        if problem is not None:
+            self._refuse('imu', problem)
             return
         yaw = yaw_from_quaternion(qx, qy, qz, qw)
         now = rospy.Time.now()
@@ -208,6 +220,11 @@ class OdometryNode(object):
             self._imu_stamp = now
             if self._imu_first_yaw is None:
                 self._imu_first_yaw = yaw
+
+    def _refuse(self, name, problem):
+        with self._lock:
+            line = self.refusals.refuse(name, problem)
+        rospy.logwarn_throttle(self.warn_period, "odometry: " + line)
 
     def _on_faults(self, msg):
         try:

@@ -10,7 +10,9 @@ Publishes (names relative, resolved in the root namespace by launch/sim.launch):
   (std_msgs/UInt32, running count); sim/real_time_factor (std_msgs/Float64, per simulated
   second); sim/world_markers (visualization_msgs/MarkerArray, latched).
 Subscribes: left_wheel_velocity_controller/command, right_wheel_velocity_controller/command
-  (std_msgs/Float64, rad/s).
+  (std_msgs/Float64, rad/s; non-finite ones dropped; a wheel with no finite command for
+  ~command_timeout seconds of simulated time is set to 0, as diff_drive_controller's
+  cmd_vel_timeout: sim/command.py).
 Services: gazebo/reset_simulation, gazebo/pause_physics, gazebo/unpause_physics (std_srvs/Empty).
 Fault injection (off unless apf_explorer.faults' fault_injector runs): subscribes
   faults/schedule (std_msgs/String, latched JSON) and applies its scan_loss, lidar_noise,
@@ -40,6 +42,7 @@ from apf_explorer.errors import UserError, run_main
 from apf_explorer.sim import sdf
 from apf_explorer.faults.schedule import Schedule, ScheduleError
 from apf_explorer.sim import faults as sim_faults
+from apf_explorer.sim.command import CommandTimeout
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
@@ -178,6 +181,9 @@ class SimNode:
                                  slack=P.positive(get, "~lockstep_slack", 0.02),
                                  timeout=P.positive(get, "~lockstep_timeout", 2.0))
         self.timers["rtf"] = Periodic(1.0)
+        # issue 15: a wheel without a finite command for this long [s sim] is set to 0
+        self.command_timeout = CommandTimeout(
+            P.checked(get, "~command_timeout", 0.5, float, minimum=0.0))
         self._tick_period = min(self.timers[n].period for n in CLOCKS)
         self.synchronous = P.checked(get, "~synchronous_publishing", True, bool)
         self._lock = threading.Lock()
@@ -276,7 +282,7 @@ class SimNode:
             self._requests.append(("faults", threading.Event()))
 
     def _command_cb(self, msg, wheel):
-        if not math.isfinite(msg.data):
+        if not self.command_timeout.command(wheel, msg.data, self.sim.time):
             rospy.logwarn_throttle(1.0, "sim: dropped a non-finite %s wheel command (%r)"
                                    % (("left", "right")[wheel], msg.data))
             return
@@ -551,6 +557,10 @@ class SimNode:
                 if dt_wall > 0:
                     self.p_rtf.publish(Float64((t - rtf_mark[0]) / dt_wall))
                 rtf_mark = (t, now)
+            for wheel in self.command_timeout.apply(t, s.command):
+                rospy.logwarn("sim: no finite %s wheel command for %.2f s (simulated): wheel "
+                              "set to 0 (command_timeout)" % (("left", "right")[wheel],
+                                                              self.command_timeout.timeout))
             s.step()
 
     def _pace(self, t):

@@ -166,7 +166,9 @@ class ArucoMarkerPublisher(object):
     no ``~markers``; a warning naming the camera_info topic repeats every warn_period
     seconds of wall-clock time meanwhile (it does not need /clock). An image with an
     unsupported encoding or inconsistent sizes is skipped with a throttled warning. When
-    simulated time jumps back (a simulator reset) the tf2 buffer is cleared.
+    simulated time jumps back (a simulator reset) the tf2 buffer is cleared. A skipped
+    image gives no ``~markers_list`` (missing data: the navigation's staleness watch of
+    the list sees it) and is counted (``refused``, in the shutdown summary).
     """
 
     def __init__(self, get_param=None):
@@ -183,6 +185,7 @@ class ArucoMarkerPublisher(object):
         self._info_lock = threading.Lock()
         self._last_stamp = None
         self._skipped_no_info = 0
+        self.refused = 0               # images of a wrong encoding or size: no markers_list
         self.stats = Stats()
         self._stats_total = Stats()
         self._stats_next = None
@@ -271,12 +274,16 @@ class ArucoMarkerPublisher(object):
             gray, rgb = decode_image(msg.encoding, msg.width, msg.height, msg.step, msg.data,
                                      msg.is_bigendian)
         except UnsupportedEncoding as err:
-            rospy.logwarn_throttle(self.warn_period, "%s: skipping image on %s: %s"
-                                   % (PROG, self._image_topic, err))
+            self.refused += 1
+            rospy.logwarn_throttle(self.warn_period, "%s: skipping image on %s (%d refused so "
+                                   "far, no markers_list): %s"
+                                   % (PROG, self._image_topic, self.refused, err))
             return
         except ImageError as err:
-            rospy.logwarn_throttle(self.warn_period, "%s: skipping malformed image on %s: %s"
-                                   % (PROG, self._image_topic, err))
+            self.refused += 1
+            rospy.logwarn_throttle(self.warn_period, "%s: skipping malformed image on %s (%d "
+                                   "refused so far, no markers_list): %s"
+                                   % (PROG, self._image_topic, self.refused, err))
             return
         with self._info_lock:
             intrinsics = self._intrinsics
@@ -380,6 +387,8 @@ class ArucoMarkerPublisher(object):
         self._stop.set()
         if self._stats_total.frames:
             rospy.loginfo("%s: total: %s", PROG, self._stats_total.line())
+        if self.refused:
+            rospy.loginfo("%s: %d images refused (wrong encoding or size)", PROG, self.refused)
 
 
 def _grey_to_rgb(gray):
