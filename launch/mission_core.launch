@@ -2,7 +2,9 @@
 <!-- A minimal mission: simulator + odometry + navigation (no camera pipeline, mapping or rviz).
      roslaunch apf_explorer mission_core.launch [marker_id:=26] [real_time_factor:=0]
      The marker ids come from /aruco_marker_publisher/markers_list, which this file does not start
-     (launch/mission.launch adds the ArUco node). Ends when the navigation node ends. -->
+     (launch/mission.launch adds the ArUco node; the tests a marker double). The navigation watches
+     that list like /odom and /scan: without a publisher the robot stays stopped and the mission
+     ends aborted after max_stale_time. Ends when the navigation node ends. -->
 <launch>
   <arg name="marker_id" default="8" doc="id of the marker to find (0..1023; default 8, the worst case); ask (or empty, from an including launch file) = ask on the terminal"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
