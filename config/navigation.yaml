@@ -22,6 +22,10 @@ markers_stale_timeout: 1.0  # [s] simulated; the ArUco id list (one per 10 Hz ca
                          # stale_timeout does for /odom and /scan, and past max_stale_time
                          # ends the mission aborted: a dead detector is never not_found
                          # (longer than stale_timeout: a frame's detection may lag)
+markers_stale_wall: 1.0  # [s wall] ... and older than this in wall time too: the simulator
+                         # is not held for the detector (no lockstep), so at a real-time
+                         # factor of 3 a detector 0.4 s behind is 1.2 s behind in simulated
+                         # time; a dead one falls behind in both
 # Input messages with non-finite or absurd values are refused as missing data, counted
 # (refused_inputs in the result) and logged once per warn_period (apf_explorer.inputcheck):
 max_abs_position: 1000.0 # [m] an /odom position farther than this from the origin is absurd

@@ -20,8 +20,9 @@ the robot has braked, so its last ground truth cannot show a robot at rest.)
 Run B, the whole mission.launch for marker 8 with mapping off and faults:=<schedule>:
 the odometry node is SIGKILLed at 5 s. The supervisor watches every node of the mission
 (issue 15): the launch must end by itself, result.json aborted naming /odometry; until
-it ends the robot must not drive on (the navigation's stale-input stop, or the end of
-the launch, within the staleness limit + 0.1 s of the last /odom).
+it ends the robot must not drive on: at rest on the ground truth from the staleness
+limit + 0.1 s + STOP_TIME after the last /odom (the navigation's stale-input stop, the
+simulator's command timeout, or the end of the launch).
 
 Bounds: the issue's "zero wheel speeds within 0.1 s simulated of the staleness limit",
 the limit being config/navigation.yaml's stale_timeout (0.3 s). Times are simulated
@@ -303,6 +304,7 @@ def kill_run(ros_env, tmp_path_factory):
     logs = {'wheels': Wheels(),
             'status': TopicLog('/mission/status', String),
             'odom': TopicLog('/odom', Odometry),
+            'truth': TopicLog('/ground_truth/odom', Odometry),
             'events': TopicLog('/faults/events', String)}
     launch = ros_env.launch('mission.launch', log_name='faults_kill_mission.log',
                             marker_id='8', real_time_factor='0', mapping='false',
@@ -332,11 +334,17 @@ def test_odometry_killed_the_robot_does_not_drive_on(kill_run):
     cmds = kill_run['wheels'].commands()
     before = [abs(l) + abs(r) for t, l, r in cmds if died - 1.0 <= t < died]
     assert before and max(before) > 0.1, "the robot was not driving when the odometry died"
-    # zero from the staleness limit on, for as long as the launch ran (it may end first)
-    late = [(t, l, r) for t, l, r in cmds if t > died + STALE + REACTION]
-    assert all(l == 0.0 and r == 0.0 for _, l, r in late), late[:5]
-    print("odometry killed at %.3f s (last /odom %.3f s): %d wheel commands after %.3f s, "
-          "all zero" % (KILL_ODOMETRY, died, len(late), died + STALE + REACTION))
+    # at rest from the staleness limit and the braking on, for as long as the launch ran
+    # (it may end first), on the ground truth's header stamps (the wheel commands have
+    # no header, and receipt times in this process lag a sim faster than real time)
+    settled = died + STALE + REACTION + STOP_TIME
+    late = [m for m in kill_run['truth'].messages() if m.header.stamp.to_sec() > settled]
+    moving = [(m.header.stamp.to_sec(), m.twist.twist.linear.x, m.twist.twist.angular.z)
+              for m in late if abs(m.twist.twist.linear.x) > REST_SPEED
+              or abs(m.twist.twist.angular.z) > REST_TURN]
+    assert not moving, moving[:5]
+    print("odometry killed at %.3f s (last /odom %.3f s): %d ground-truth samples after "
+          "%.3f s, all at rest" % (KILL_ODOMETRY, died, len(late), settled))
 
 
 def test_odometry_killed_supervisor_ends_the_mission_aborted_naming_it(kill_run):

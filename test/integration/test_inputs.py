@@ -9,7 +9,9 @@ process is SIGKILLed. Checked in simulated time: the wheel commands are zero fro
 within markers_stale_timeout + REACTION of the last id list on, /mission/status says
 "stopped ... no /aruco_marker_publisher/markers_list", and the navigation node ends by
 itself with the result aborted, its reason naming the topic, about MAX_STALE after the
-last list.
+last list. The simulator runs at real time here: the detector is stale only when its list
+is older than markers_stale_timeout in simulated time and markers_stale_wall in wall time
+(no lockstep holds the simulator for it), which at real time fall together.
 """
 import json
 import os
@@ -44,8 +46,10 @@ def test_killed_aruco_node_stops_the_robot_and_aborts_naming_it(ros_env, tmp_pat
             'status': TopicLog('/mission/status', String)}
     procs = {}
     try:
+        # at real time: the detector's limit is simulated and wall time at once
+        # (markers_stale_wall), so that the sim-time bounds below hold as they are
         procs['sim'] = ros_env.launch('sim.launch', log_name='inputs_sim.log',
-                                      real_time_factor='0',
+                                      real_time_factor='1',
                                       lockstep_topics='[/odom, /navigation/setpoint]')
         procs['odometry'] = ros_env.launch('odometry.launch', log_name='inputs_odometry.log')
         procs['aruco'] = ros_env.launch('aruco.launch', log_name='inputs_aruco.log')

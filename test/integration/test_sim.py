@@ -17,7 +17,7 @@ from std_srvs.srv import Empty
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from apf_explorer.testing.probe import PausedSpan, TopicLog, WheelCommander, rate_of, wait_sim, wait_until
+from apf_explorer.testing.probe import PausedSpan, TopicLog, WheelCommander, wait_sim, wait_until
 
 RATE_TOLERANCE = 0.05   # issue 2: each topic's rate within 5 % of nominal (simulated time)
 MOTION_TOLERANCE = 0.05  # issue 2: displacement and yaw rate within 5 %
@@ -77,8 +77,16 @@ def test_topics_types_frames_rates(sim):
         assert msgs, topic
         if frame is not None:
             assert {m.header.frame_id for m in msgs} == {frame}, topic
-        rate = rate_of(logs[topic].stamps())
+        # the producer's period is the median interval between header stamps: this
+        # process, lagging a sim that runs several times faster than real time, may
+        # miss a message of a queued publisher (a gap of two periods), which the mean
+        # rate (rate_of) would count against the sim; no interval may be much shorter
+        stamps = np.asarray(logs[topic].stamps())
+        intervals = np.diff(stamps)
+        assert len(intervals) >= 10, topic
+        rate = 1.0 / float(np.median(intervals))
         assert rate == pytest.approx(nominal, rel=RATE_TOLERANCE), topic
+        assert intervals.min() > 0.5 / nominal, topic
     assert len(enc.last.data) == 2
     scan = logs["/scan"].last
     assert len(scan.ranges) == 720

@@ -47,7 +47,9 @@ def nav(monkeypatch):
     node._ids = set()
     node._path = Path()
     node._odom_name, node._scan_name, node._markers_name = ODOM, SCAN, MARKERS
-    node.watch = navnode.input_watch(node.cfg, ODOM, SCAN, MARKERS)
+    # wall time runs with simulated time here (a real-time run): the wall limit of the
+    # id list (markers_stale_wall) falls with its simulated one
+    node.watch = navnode.input_watch(node.cfg, ODOM, SCAN, MARKERS, wall_clock=lambda: clock.t)
     node.refusals = Refusals()
     node.clock, node.warnings = clock, warnings
     node.watch.stale(clock.t)          # the watch starts now

@@ -160,3 +160,26 @@ def test_gaps_shorter_than_max_stale_time_only_stop_the_wheels():
     assert watch.lost(1000.0) is None
     with pytest.raises(ValueError):
         InputWatch(LIMIT, give_up=LIMIT)
+
+
+def test_an_input_with_a_wall_limit_is_stale_only_when_late_in_both_times():
+    """The ArUco id list (no lockstep holds the simulator for it): a detector that lags a
+    fast simulator by seconds of simulated time but not of wall time is not stale; one
+    that stopped (late in both) is, and is lost past give_up."""
+    wall = [0.0]
+    watch = InputWatch(0.3, ('/odom', '/ids'), give_up=3.0, limits={'/ids': 1.0},
+                       wall_limits={'/ids': 1.0}, wall_clock=lambda: wall[0])
+    watch.seen('/odom', 0.0, 0.0)
+    watch.seen('/ids', 0.0)
+    # 5 s simulated in 0.5 s wall (real-time factor 10), the list not renewed: lagging
+    watch.seen('/odom', 5.0, 5.0)
+    wall[0] = 0.5
+    assert watch.stale(5.0) is None and watch.lost(5.0) is None
+    # 1.2 s wall without a list: now late in both
+    wall[0] = 1.2
+    assert watch.stale(5.0) == ('/ids', 5.0)
+    assert watch.lost(5.0).startswith('no /ids for 5.0 s')
+    # a list again: fresh; and an input without a wall limit is stale on simulated time
+    watch.seen('/ids', 5.0)
+    assert watch.stale(5.0) is None
+    assert watch.stale(5.4) == ('/odom', pytest.approx(0.4))

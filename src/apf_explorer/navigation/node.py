@@ -126,6 +126,7 @@ def read_params(get_param):
     p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
     # issue 15: the ArUco id list is an input like /odom and /scan, with its own limit
     p['markers_stale_timeout'] = pos(g, '~markers_stale_timeout', 1.0)
+    p['markers_stale_wall'] = pos(g, '~markers_stale_wall', 1.0)
     p['max_stale_time'] = pos(g, '~max_stale_time', 30.0)
     for key in ('stale_timeout', 'markers_stale_timeout'):
         if p['max_stale_time'] <= p[key]:
@@ -265,13 +266,16 @@ def resolve_marker_id(get_param, stdin=None, stdout=None):
             stdout.write("%s\n" % err)
 
 
-def input_watch(cfg, odom, scan, markers):
+def input_watch(cfg, odom, scan, markers, wall_clock=time.monotonic):
     """The stale-input watch of the node's three inputs (their resolved topic names):
     /odom and /scan with ``~stale_timeout``, the ArUco id list with
-    ``~markers_stale_timeout``, all lost after ``~max_stale_time``."""
+    ``~markers_stale_timeout`` (and ``~markers_stale_wall`` of wall time: no lockstep
+    holds the simulator for the detector), all lost after ``~max_stale_time``."""
     return InputWatch(cfg['stale_timeout'], (odom, scan, markers),
                       report_period=cfg['warn_period'], give_up=cfg['max_stale_time'],
-                      limits={markers: cfg['markers_stale_timeout']})
+                      limits={markers: cfg['markers_stale_timeout']},
+                      wall_limits={markers: cfg['markers_stale_wall']},
+                      wall_clock=wall_clock)
 
 
 def _yaw(q):

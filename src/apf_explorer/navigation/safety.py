@@ -22,6 +22,7 @@ An input without a header (the ArUco node's id list) counts from its receipt. An
 never received counts from the moment the watch started. Each input may have its own
 stop limit (issue 15: the 10 Hz id list gets a longer one than the 200 Hz /odom).
 """
+import time
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
@@ -35,20 +36,29 @@ class InputWatch:
     shows this often (so that the latched status does not change every cycle);
     ``give_up`` [s] (> every limit, or None: never): an input older than this is lost,
     see :meth:`lost`; ``limits``: {name: limit [s]} for the inputs whose stop limit is
-    not ``limit``.
+    not ``limit``; ``wall_limits``: {name: [s wall]} for the inputs that no lockstep
+    holds the simulator for (the ArUco id list): such an input is stale, and lost, only
+    when it is also older than that in wall time (``wall_clock``), since a node that
+    merely lags a simulator running several times faster than real time falls behind
+    by seconds of simulated time in a fraction of a second, while a dead one falls
+    behind in both.
     """
 
     def __init__(self, limit, names=('/odom', '/scan'), report_period=2.0, give_up=None,
-                 limits=None):
+                 limits=None, wall_limits=None, wall_clock=time.monotonic):
         self.limit = float(limit)
         self.names = tuple(names)
         self.limits = {n: float((limits or {}).get(n, limit)) for n in self.names}
+        self.wall_limits = {n: float(v) for n, v in (wall_limits or {}).items()}
+        self._wall_clock = wall_clock
+        self._wall_last = {n: None for n in self.names}   # [s wall] last receipt
         self.give_up = None if give_up is None else float(give_up)
         if self.give_up is not None and self.give_up <= max(self.limits.values()):
             raise ValueError("give_up=%r must exceed every limit %r" % (give_up, self.limits))
         self.report_period = float(report_period)
         self._last = {n: None for n in self.names}   # name -> time it counts from [s]
         self.start = None
+        self._wall_start = None
         self.active = False          # the wheels are held at zero
         self.stale_input = None      # name of the input that stopped them
         self.since = None            # [s] when the stop began
@@ -61,6 +71,17 @@ class InputWatch:
         t = receipt if stamp is None else min(receipt, stamp)
         prev = self._last[name]
         self._last[name] = t if prev is None else max(prev, t)
+        if name in self.wall_limits:
+            self._wall_last[name] = self._wall_clock()
+
+    def _wall_stale(self, name):
+        """True unless ``name`` has a wall limit and came within it (see the class)."""
+        limit = self.wall_limits.get(name)
+        if limit is None:
+            return True
+        if self._wall_last[name] is None:      # never received: since the watch started
+            return self._wall_clock() - self._wall_start > limit
+        return self._wall_clock() - self._wall_last[name] > limit
 
     def age(self, name, now):
         """Age [s] of input ``name`` at ``now``; since the start if never received."""
@@ -73,10 +94,10 @@ class InputWatch:
         """(name, age) of the first input older than the limit, or None (no side effect
         but fixing the start time)."""
         if self.start is None:
-            self.start = now
+            self.start, self._wall_start = now, self._wall_clock()
         for name in self.names:
             age = self.age(name, now)
-            if age > self.limits[name]:
+            if age > self.limits[name] and self._wall_stale(name):
                 return name, age
         return None
 
@@ -87,10 +108,10 @@ class InputWatch:
         if self.give_up is None:
             return None
         if self.start is None:
-            self.start = now
+            self.start, self._wall_start = now, self._wall_clock()
         for name in self.names:
             age = self.age(name, now)
-            if age > self.give_up:
+            if age > self.give_up and self._wall_stale(name):
                 what = "yet" if self._last[name] is None else "for %.1f s" % age
                 return ("no %s %s (simulated; limit %.1f s): input lost, robot stopped"
                         % (name, what, self.give_up))
