@@ -17,12 +17,12 @@ max_stale_time: 30.0     # [s] simulated; an input missing (or stale) this long 
                          # stepped, so its max_time would never come)
 warn_period: 2.0         # [s] throttle period of repeated warnings (and of the stopped
                          # status line's age while the stop lasts)
-markers_stale_timeout: 1.0  # [s] simulated; the ArUco id list (one per 10 Hz camera frame,
+markers_stale_timeout: 2.0  # [s] simulated; the ArUco id list (one per 10 Hz camera frame,
                          # empty when nothing is read) older than this stops the wheels as
                          # stale_timeout does for /odom and /scan, and past max_stale_time
                          # ends the mission aborted: a dead detector is never not_found
                          # (longer than stale_timeout: a frame's detection may lag)
-markers_stale_wall: 1.0  # [s wall] ... and older than this in wall time too: the simulator
+markers_stale_wall: 2.0  # [s wall] ... and older than this in wall time too: the simulator
                          # is not held for the detector (no lockstep), so at a real-time
                          # factor of 3 a detector 0.4 s behind is 1.2 s behind in simulated
                          # time; a dead one falls behind in both

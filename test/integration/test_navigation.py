@@ -175,7 +175,7 @@ def test_short_mission_582_found_in_room1_home_no_contact(ros_env, marker_double
     texts = [m.data for m in status.messages()]
     assert any(t.startswith('explore room=room1') for t in texts)
     assert texts[-1].startswith('done')
-    assert not any(t.startswith('stopped') for t in texts), texts   # no false stale stop
+    assert not any(t.startswith('stopped') for t in texts), [t for t in texts if t.startswith('stopped')]   # no false stale stop
     assert published.last is not None and json.loads(published.last.data) == result
     # what it shows: setpoints at the controller's rate (simulated time, loose bound for
     # a loaded machine), goals and the force arrow, the odometry path

@@ -125,8 +125,8 @@ def read_params(get_param):
     p['controller_rate'] = pos(g, '~controller_rate', 100.0)
     p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
     # issue 15: the ArUco id list is an input like /odom and /scan, with its own limit
-    p['markers_stale_timeout'] = pos(g, '~markers_stale_timeout', 1.0)
-    p['markers_stale_wall'] = pos(g, '~markers_stale_wall', 1.0)
+    p['markers_stale_timeout'] = pos(g, '~markers_stale_timeout', 2.0)
+    p['markers_stale_wall'] = pos(g, '~markers_stale_wall', 2.0)
     p['max_stale_time'] = pos(g, '~max_stale_time', 30.0)
     for key in ('stale_timeout', 'markers_stale_timeout'):
         if p['max_stale_time'] <= p[key]:
