@@ -37,7 +37,11 @@ def start_sim(env, name, real_time_factor="0", **args):
 
 @pytest.fixture(scope="module")
 def sim(ros_env):
-    launch, wheels = start_sim(ros_env, "sim_rooms")
+    # at real time: this process drives the wheels by hand (WheelCommander.hold, every
+    # 10 ms of wall time), and a stall of it that a sim several times faster than real
+    # time turns into more than the simulator's command_timeout (0.5 s simulated) would
+    # stop the wheels mid-drive (seen: 1.86 m of 2.0)
+    launch, wheels = start_sim(ros_env, "sim_rooms", real_time_factor="1")
     yield wheels
     ros_env.terminate(launch)
 
