@@ -77,9 +77,9 @@ camera_renderer: raycast   # raycast: numpy, one planar ray per image column (si
                            # of other shapes) | pybullet: TinyRenderer (124-133 ms CPU a frame, loaded)
 camera_process: false      # true: render in a second process (the other core) while the
                            # simulation runs on; false: in the simulator's loop at the tick
-camera_latency: 0.005      # [s sim] with camera_process: the simulation runs on at most this
-                           # long after a frame's stamp before it waits for the frame (the
-                           # frame is published then, stamped with the time of its pose)
+camera_latency: 0.005      # [s sim] with camera_process: a frame is published exactly this
+                           # long after its stamp (the time of its pose), the simulation
+                           # waiting there for it if it is not drawn yet; never earlier
 
 # True robot geometry, to reproduce systematic odometry errors on purpose (report ch. 4,
 # UMBmark). 0 = nominal (the URDF's: separation 0.4 m, radii 0.1 m). The odometry keeps
