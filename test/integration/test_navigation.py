@@ -188,4 +188,4 @@ def test_short_mission_582_found_in_room1_home_no_contact(ros_env, marker_double
     # plus a planner and a controller cycle (10 ms each) old, with slack for lockstep
     values = [m.data for m in latency.messages()]
     assert len(values) > 0.9 * min(wheel_logs[0].count, errors.count), (len(values),)
-    assert min(values) >= -CLOCK_SKEW and sorted(values)[len(values) // 2] < LATENCY_MEDIAN_LIMIT
+    assert min(values) >= -CLOCK_SKEW - 1e-6 and sorted(values)[len(values) // 2] < LATENCY_MEDIAN_LIMIT

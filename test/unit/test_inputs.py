@@ -50,6 +50,9 @@ def nav(monkeypatch):
     # wall time runs with simulated time here (a real-time run): the wall limit of the
     # id list (markers_stale_wall) falls with its simulated one
     node.watch = navnode.input_watch(node.cfg, ODOM, SCAN, MARKERS, wall_clock=lambda: clock.t)
+    node._arrived = threading.Condition(node._lock)
+    node.catchup = navnode.CatchUp(node.watch, (ODOM, SCAN), node.cfg['input_wait_age'],
+                                   node.cfg['input_wait_wall'])
     node.refusals = Refusals()
     node.clock, node.warnings = clock, warnings
     node.watch.stale(clock.t)          # the watch starts now

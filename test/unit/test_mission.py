@@ -365,7 +365,7 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     controller loops are ``planner`` and ``controller``."""
     import threading
     from apf_explorer import inputcheck
-    from apf_explorer.navigation.safety import InputWatch
+    from apf_explorer.navigation.safety import CatchUp, InputWatch
     node = navnode.NavigationNode.__new__(navnode.NavigationNode)
     node.mission, _ = default_mission(8)
     node.cfg = {'result_file': str(tmp_path / 'result.json')}
@@ -373,6 +373,8 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     node._finished = threading.Event()
     node._failure = node._exit_reason = node._wall_start = node._status_text = None
     node.watch = InputWatch(0.3)
+    node._arrived = threading.Condition(node._lock)
+    node.catchup = CatchUp(node.watch, ('/odom', '/scan'), 0.1, 1.0)
     node.refusals = inputcheck.Refusals()
     for name in ('p_left', 'p_right', 'p_status', 'p_result'):
         setattr(node, name, FakePublisher())

@@ -7,11 +7,14 @@ both wheels; the zero command must come within 0.1 s of simulated time after the
 An input missing for max_stale_time = 30 s is lost for good: the mission ends with a
 reason naming it (review of issues 5/9: it never ended before).
 """
+import threading
+import time
+
 import pytest
 
 from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import Command
-from apf_explorer.navigation.safety import InputWatch, control_cycle
+from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
 
 LIMIT = 0.3          # [s] config/navigation.yaml stale_timeout
 GIVE_UP = 30.0       # [s] config/navigation.yaml max_stale_time
@@ -183,3 +186,106 @@ def test_an_input_with_a_wall_limit_is_stale_only_when_late_in_both_times():
     watch.seen('/ids', 5.0)
     assert watch.stale(5.0) is None
     assert watch.stale(5.4) == ('/odom', pytest.approx(0.4))
+
+
+# -- the controller's wait for inputs still on their way (safety.CatchUp, issue 15) ----------
+# A loaded machine let a receiving thread fall behind the node's clock by more than the stop
+# limit while its messages waited in the socket: false stops in healthy runs. These tests
+# use real threads and a simulated clock that a lockstep holds (it stays put) or not.
+class _Clock:
+    def __init__(self, t):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+def _catchup(wall_limit=1.0, hold=0.1):
+    watch = InputWatch(LIMIT, ('/odom', '/scan'), report_period=2.0, give_up=GIVE_UP)
+    watch.seen('/odom', 0.0, 0.0)
+    watch.seen('/scan', 0.0, 0.0)
+    lock = threading.Lock()
+    return watch, CatchUp(watch, ('/odom', '/scan'), hold, wall_limit), lock, \
+        threading.Condition(lock)
+
+
+def _deliver_later(lock, cond, watch, catchup, name, stamp, delay):
+    def send():
+        time.sleep(delay)
+        with lock:
+            watch.seen(name, stamp, stamp)
+            catchup.seen(name)
+            cond.notify_all()
+    th = threading.Thread(target=send, daemon=True)
+    th.start()
+    return th
+
+
+def test_catchup_waits_for_a_late_message_and_no_false_stop_follows():
+    watch, catchup, lock, cond = _catchup()
+    clock = _Clock(0.25)           # held by the lockstep; /odom and /scan read up to 0.0
+    ths = [_deliver_later(lock, cond, watch, catchup, '/odom', 0.25, 0.05),
+           _deliver_later(lock, cond, watch, catchup, '/scan', 0.25, 0.15)]
+    with lock:
+        spent = catchup.wait(cond, clock, lambda: False)
+    for th in ths:
+        th.join()
+    assert 0.1 <= spent < 0.9, spent          # until the later (scan) one came
+    assert catchup.waits == 1 and catchup.gave_up == 0
+    clock.t = 0.35                 # past the 0.3 s limit from 0.0: no stop, the data came
+    assert watch.check(clock.t) is None and not watch.active
+
+
+def test_catchup_without_the_wait_the_same_lag_is_a_stop():
+    """The case the wait exists for: the same timing with no wait stops the wheels."""
+    watch, _, _, _ = _catchup()
+    assert watch.check(0.35) == 'stop'
+
+
+def test_catchup_gives_up_on_a_dead_input_once_and_its_stop_still_comes():
+    watch, catchup, lock, cond = _catchup(wall_limit=0.2)
+    clock = _Clock(0.15)
+    watch.seen('/odom', 0.15, 0.15)           # /odom fine, /scan dead since 0.0
+    with lock:
+        spent = catchup.wait(cond, clock, lambda: False)
+    assert 0.2 <= spent < 0.8 and catchup.gave_up == 1
+    with lock:                                 # not waited for again
+        assert catchup.wait(cond, clock, lambda: False) == 0.0
+    assert catchup.waits == 1
+    watch.seen('/odom', 0.31, 0.31)
+    assert watch.check(0.31) == 'stop' and watch.stale_input == '/scan'
+    # it returns: waited for again when late later
+    watch.seen('/scan', 0.4, 0.4)
+    catchup.seen('/scan')
+    watch.seen('/odom', 0.55, 0.55)
+    assert catchup.lagging(0.55) == ['/scan']
+
+
+def test_catchup_ends_at_the_stop_limit_when_simulated_time_runs_on():
+    """No lockstep: time goes on while the controller waits; the wait ends when the age
+    reaches the stop limit (not the long wall limit), and the stop follows."""
+    watch, catchup, lock, cond = _catchup(wall_limit=30.0)
+    clock = _Clock(0.2)
+    watch.seen('/odom', 0.2, 0.2)
+
+    def run_on():
+        while clock.t < 1.0:
+            time.sleep(0.005)
+            clock.t += 0.01
+    th = threading.Thread(target=run_on, daemon=True)
+    th.start()
+    with lock:
+        spent = catchup.wait(cond, clock, lambda: False)
+    assert spent < 5.0 and catchup.gave_up == 0
+    assert watch.age('/scan', clock.t) > LIMIT
+    th.join()
+
+
+def test_catchup_does_not_wait_for_fresh_or_never_received_inputs():
+    watch, catchup, lock, cond = _catchup()
+    with lock:
+        assert catchup.wait(cond, _Clock(0.05), lambda: False) == 0.0
+    assert catchup.waits == 0
+    fresh = InputWatch(LIMIT, ('/odom', '/scan'))
+    never = CatchUp(fresh, ('/odom', '/scan'), 0.1, 1.0)
+    assert never.lagging(0.2) == []           # the start-up wait is the node's own

@@ -42,7 +42,10 @@ Safety: an input older than ``~stale_timeout`` (the id list: ``~markers_stale_ti
 holds the wheels at zero until it is fresh again
 (:class:`~apf_explorer.navigation.safety.InputWatch`); one older than
 ``~max_stale_time`` ends the mission ``aborted`` ("no /odom for 30.0 s ..."), the robot
-stopped: a dead ArUco node ends it so, never ``not_found``. A message with non-finite or
+stopped: a dead ArUco node ends it so, never ``not_found``. Before each cycle the
+controller waits for an /odom or /scan older than ``~input_wait_age`` whose messages
+are still on their way, at most ``~input_wait_wall`` of wall time
+(:class:`~apf_explorer.navigation.safety.CatchUp`; ``input_waits`` in the result). A message with non-finite or
 absurd values (:mod:`apf_explorer.inputcheck`: a NaN pose, a scan of NaNs, an id beyond
 the dictionary) is refused as missing data, counted (``refused_inputs`` in the result)
 and logged once per ``~warn_period``. An exception in the planner or controller thread zeroes the wheels and ends the
@@ -77,7 +80,7 @@ from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, MissionConfig,
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
-from apf_explorer.navigation.safety import InputWatch, control_cycle
+from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
 from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.transforms import quaternion_yaw
@@ -132,6 +135,13 @@ def read_params(get_param):
         if p['max_stale_time'] <= p[key]:
             raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
                                     "~%s=%r [s]" % (p['max_stale_time'], key, p[key]))
+    # the controller's wait for /odom and /scan still on their way (safety.CatchUp)
+    p['input_wait_age'] = pos(g, '~input_wait_age', 0.1)
+    p['input_wait_wall'] = pos(g, '~input_wait_wall', 1.0)
+    if p['input_wait_age'] >= p['stale_timeout']:
+        raise params.ParamError("parameter ~input_wait_age=%r: expected less than "
+                                "~stale_timeout=%r [s]" % (p['input_wait_age'],
+                                                           p['stale_timeout']))
     p['warn_period'] = pos(g, '~warn_period', 2.0)
     # issue 15: absurd input refused (apf_explorer.inputcheck)
     p['max_abs_position'] = pos(g, '~max_abs_position', 1000.0)
@@ -305,6 +315,7 @@ class NavigationNode(object):
         self.warn_period = cfg['warn_period']
 
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)   # notified on /odom and /scan
         self._odom = None             # (t_receipt, x, y, yaw, vx_world, vy_world)
         self._scan_msg = None         # (t_receipt, LaserScan, pose at receipt)
         self._scan = None             # Scan built by the planner thread
@@ -315,6 +326,8 @@ class NavigationNode(object):
         self._scan_name = rospy.resolve_name('scan')
         self._markers_name = rospy.resolve_name(MARKERS_TOPIC)
         self.watch = input_watch(cfg, self._odom_name, self._scan_name, self._markers_name)
+        self.catchup = CatchUp(self.watch, (self._odom_name, self._scan_name),
+                               cfg['input_wait_age'], cfg['input_wait_wall'])
         self.refusals = inputcheck.Refusals()   # refused input messages, per topic
         self._status_lock = threading.Lock()
         self._finished = threading.Event()
@@ -379,6 +392,8 @@ class NavigationNode(object):
         with self._lock:
             self._odom = (now, px, py, yaw, vx, vy)
             self.watch.seen(self._odom_name, now, msg.stamp)
+            self.catchup.seen(self._odom_name)
+            self._arrived.notify_all()
         last = self._path_last
         if last is None or math.hypot(px - last[0], py - last[1]) >= self.cfg['path_spacing']:
             self._path_last = (px, py)
@@ -410,6 +425,8 @@ class NavigationNode(object):
             odom = self._odom
             self._scan_msg = (now, msg, None if odom is None else odom[1:4])
             self.watch.seen(self._scan_name, now, msg.header.stamp.to_sec())
+            self.catchup.seen(self._scan_name)
+            self._arrived.notify_all()
 
     def _on_map(self, msg):
         """The latest /map to the mission, placed in the odometry frame with tf (the
@@ -613,6 +630,8 @@ class NavigationNode(object):
         sp_msg.pose.pose.orientation.w = 1.0
         last_t = None
         while not rospy.is_shutdown() and not self._finished.is_set():
+            with self._lock:    # inputs still on their way: before this cycle's setpoint
+                self.catchup.wait(self._arrived, rospy.get_time, rospy.is_shutdown)
             now = rospy.get_time()
             dt = nominal if last_t is None else min(max(now - last_t, 0.0), 5.0 * nominal)
             last_t = now
@@ -744,6 +763,9 @@ class NavigationNode(object):
         with self._lock:
             result['refused_inputs'] = dict(self.refusals.counts)
             result['input_stops'] = self.watch.stops
+            result['input_waits'] = {'cycles': self.catchup.waits,
+                                     'wall_s': round(self.catchup.waited, 3),
+                                     'gave_up': self.catchup.gave_up}
         rospy.loginfo("navigation: %s", json.dumps(
             {k: v for k, v in result.items() if k != 'minima'}))
         self.p_result.publish(String(json.dumps(result)))

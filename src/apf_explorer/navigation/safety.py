@@ -74,6 +74,10 @@ class InputWatch:
         if name in self.wall_limits:
             self._wall_last[name] = self._wall_clock()
 
+    def received(self, name):
+        """Whether a message of ``name`` has been received."""
+        return self._last[name] is not None
+
     def _wall_stale(self, name):
         """True unless ``name`` has a wall limit and came within it (see the class)."""
         limit = self.wall_limits.get(name)
@@ -144,6 +148,72 @@ class InputWatch:
             return "no %s yet (%.1f s, simulated): wheels stopped until it comes" % (name, age)
         return ("no %s for %.1f s (simulated; limit %.1f s): wheels stopped until it returns"
                 % (name, age, self.limits[name]))
+
+
+class CatchUp:
+    """The controller's wait for inputs whose messages are on their way (issue 15).
+
+    The simulator's lockstep holds simulated time for the controller's setpoint and the
+    odometry's /odom, which proves that those were *published*, not that this node's
+    receiving threads have read /odom and /scan: on a loaded machine a receiving thread
+    can fall behind the node's /clock by more than ``stale_timeout`` (0.3 s simulated is
+    0.1 s of wall time at a real-time factor of 3) while its messages wait in the
+    socket, and the stale-input stop then fired on a healthy run. So before a cycle the
+    controller waits, in wall time and before it publishes the setpoint that lets the
+    simulator go on, for each input older than ``hold_age`` [s simulated] (below its
+    stop limit), until it arrives, its age reaches the stop limit (simulated time goes on
+    when no lockstep holds it) or ``wall_limit`` [s wall] has passed. An input given up
+    on is not waited for again until it is received again: a dead sensor costs one
+    ``wall_limit``, and its stop still comes ``stale_timeout`` of simulated time after
+    its last message. ``names``: the inputs waited for (those the lockstep covers by
+    way of the controller: /odom, /scan), a subset of ``watch``'s.
+    """
+
+    def __init__(self, watch, names, hold_age, wall_limit, wall_clock=time.monotonic):
+        self.watch = watch
+        self.names = tuple(names)
+        self.hold_age = float(hold_age)
+        self.wall_limit = float(wall_limit)
+        self._wall_clock = wall_clock
+        self._given_up = set()
+        self.waits = 0               # cycles that waited
+        self.waited = 0.0            # [s wall] in all
+        self.gave_up = 0             # waits that ended at wall_limit
+
+    def seen(self, name):
+        """A message of ``name`` was received (call under the same lock as the wait)."""
+        self._given_up.discard(name)
+
+    def lagging(self, now):
+        """The inputs to wait for at ``now`` [s simulated]."""
+        watch = self.watch
+        return [n for n in self.names if n not in self._given_up
+                and watch.received(n)
+                and self.hold_age < watch.age(n, now) <= watch.limits[n]]
+
+    def wait(self, cond, clock, is_shutdown, poll=0.005):
+        """Wait while an input lags (see the class); ``cond``: a threading.Condition held
+        by the caller and notified on every input message; ``clock``: simulated time.
+        Returns the wall time waited [s]."""
+        start = None
+        while not is_shutdown():
+            lag = self.lagging(clock())
+            if not lag:
+                break
+            wall = self._wall_clock()
+            if start is None:
+                start = wall
+                self.waits += 1
+            elif wall - start >= self.wall_limit:
+                self._given_up.update(lag)
+                self.gave_up += 1
+                break
+            cond.wait(poll)
+        if start is None:
+            return 0.0
+        spent = self._wall_clock() - start
+        self.waited += spent
+        return spent
 
 
 @dataclass
