@@ -15,10 +15,13 @@ max_stale_time: 30.0     # [s] simulated; an input missing (or stale) this long 
                          # good: the mission ends aborted, "no /odom for 30.0 s ...", the
                          # robot stopped (while the wheels are held the mission is not
                          # stepped, so its max_time would never come)
-input_wait_age: 0.1      # [s] simulated; before a cycle the controller waits (wall time,
-                         # before its setpoint lets the lockstepped simulator go on) for an
-                         # /odom or /scan older than this, whose messages are on their way
-                         # (a receiving thread behind the node's clock on a loaded machine)
+odom_wait_age: 0.03      # [s] simulated; before a cycle the controller waits (wall time,
+                         # before the setpoint that lets the lockstepped simulator go on)
+                         # for an /odom older than this whose messages are on their way:
+                         # the lockstep's hold on the odometry (mission.launch's lockstep
+                         # topics are the setpoint only)
+scan_wait_age: 0.1       # [s] simulated; ... and for a /scan older than this (a receiving
+                         # thread behind the node's clock on a loaded machine)
 input_wait_wall: 1.0     # [s wall] ... at most this long; an input given up on is not
                          # waited for until it returns (a dead one: its stop still comes
                          # stale_timeout of simulated time after its last message)

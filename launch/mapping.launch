@@ -15,11 +15,14 @@
   <arg name="ns" default="/"
        doc="namespace of the node and of map, map_metadata, dynamic_map (a second instance, e.g. for comparisons, goes elsewhere)"/>
   <arg name="use_sim_time" default="true" doc="run on simulated time (/clock)"/>
+  <arg name="clock_topic" default="/clock"
+       doc="the topic the node takes simulated time from (mission.launch: the simulator's 20 Hz /sim/coarse_clock, all it needs)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
   <group ns="$(arg ns)">
   <node pkg="apf_explorer" type="slam_gmapping" name="slam_gmapping" output="screen">
+    <remap from="/clock" to="$(arg clock_topic)"/>
     <rosparam command="load" file="$(find apf_explorer)/config/mapping.yaml"/>
     <param name="base_frame" value="$(arg base_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>

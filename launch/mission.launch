@@ -26,8 +26,8 @@
   <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
   <arg name="run_dir" default="" doc="folder for result.json, bag, map and report; empty = runs/date-time"/>
   <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
-  <arg name="lockstep_topics" default="[/odom, /navigation/setpoint]"
-       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
+  <arg name="lockstep_topics" default="[/navigation/setpoint]"
+       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running (the controller holds its setpoint until it has /odom within 30 ms, so the setpoint holds the simulator for the odometry too)"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="the simulator's parameter file (rates, sensors, noise, camera renderer)"/>
   <arg name="faults" default=""
@@ -52,7 +52,9 @@
     <arg name="yaw" value="$(arg yaw)"/>
   </include>
   <include file="$(find apf_explorer)/launch/aruco.launch"/>
-  <include if="$(arg mapping)" file="$(find apf_explorer)/launch/mapping.launch"/>
+  <include if="$(arg mapping)" file="$(find apf_explorer)/launch/mapping.launch">
+    <arg name="clock_topic" value="/sim/coarse_clock"/>   <!-- 20 Hz: /clock is 100 Hz -->
+  </include>
   <!-- not required here: the supervisor ends the launch once it has saved the results -->
   <include file="$(find apf_explorer)/launch/navigation.launch">
     <arg name="marker_id" value="$(arg marker_id)"/>

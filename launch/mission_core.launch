@@ -17,8 +17,8 @@
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
   <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
   <arg name="result_file" default="" doc="absolute path of the JSON result; empty = none"/>
-  <arg name="lockstep_topics" default="[/odom, /navigation/setpoint]"
-       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running"/>
+  <arg name="lockstep_topics" default="[/navigation/setpoint]"
+       doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running (the controller holds its setpoint until it has /odom within 30 ms, so the setpoint holds the simulator for the odometry too)"/>
 
   <include file="$(find apf_explorer)/launch/sim.launch">
     <arg name="world" value="$(arg world)"/>

@@ -20,6 +20,11 @@
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
     <remap from="/clock" to="/sim/coarse_clock"/>   <!-- 20 Hz: its stamps come with /joint_states -->
     <param name="publish_frequency" value="50.0"/>
+    <!-- /joint_states at 10 Hz to this node (apf_explorer.simrate: the simulator's
+         publisher reads a subscriber's ~subscribe_rates), so the wheels' /tf is 10 Hz:
+         only rviz draws the wheels, and every /tf message wakes every /tf subscriber
+         (navigation, mapper, rviz). Every other subscriber gets /joint_states at 50 Hz. -->
+    <param name="subscribe_rates" value='{"/joint_states": 10.0}'/>
   </node>
 
   <node pkg="apf_explorer" type="sim" name="sim" output="screen" required="true">

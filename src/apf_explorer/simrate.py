@@ -166,6 +166,16 @@ def _subscriber_rates(caller_id):
     return table if isinstance(table, dict) else None
 
 
+def set_sim_time(stamp):
+    """Set this process's simulated time to ``stamp`` (a rospy.Time): what rospy's own
+    /clock callback does with each message. rospy has no public call for it, so this is
+    the one place the package uses its private ``rospy.rostime._set_rostime``: the
+    simulator node keeps its own time without subscribing to its /clock, and a test
+    process forgets the previous simulator's time before starting a new one."""
+    from rospy.rostime import _set_rostime
+    _set_rostime(stamp)
+
+
 def request_rates(rates, node=None, replace=False):
     """Ask the synchronous publishers of these topics for fewer messages: ``rates``
     {topic: Hz} merged into ``node``'s (default this node's) ~subscribe_rates, or in

@@ -67,7 +67,10 @@ def test_reset_simulation_mid_mission_every_node_recovers(ros_env, tmp_path):
         procs['navigation'] = ros_env.launch('navigation.launch', log_name='jump_navigation.log',
                                              marker_id='8', required='false',
                                              result_file=nav_result)
-        wait_until(lambda: rospy.get_time() >= RESET_AT
+        # on this run's /odom stamps, not rospy.get_time(): until this simulator's first
+        # /clock, this process's time is where the previous test module's simulator left it
+        wait_until(lambda: (logs['odom'].last is not None
+                            and logs['odom'].last.header.stamp.to_sec() >= RESET_AT)
                    or any(p.poll() is not None for p in procs.values()),
                    WALL_LIMIT, "%.1f s of simulated time" % RESET_AT)
         assert all(p.poll() is None for p in procs.values()), \

@@ -51,7 +51,9 @@ def nav(monkeypatch):
     # id list (markers_stale_wall) falls with its simulated one
     node.watch = navnode.input_watch(node.cfg, ODOM, SCAN, MARKERS, wall_clock=lambda: clock.t)
     node._arrived = threading.Condition(node._lock)
-    node.catchup = navnode.CatchUp(node.watch, (ODOM, SCAN), node.cfg['input_wait_age'],
+    node.catchup = navnode.CatchUp(node.watch, (ODOM, SCAN),
+                                   {ODOM: node.cfg['odom_wait_age'],
+                                    SCAN: node.cfg['scan_wait_age']},
                                    node.cfg['input_wait_wall'])
     node.refusals = Refusals()
     node.clock, node.warnings = clock, warnings

@@ -289,3 +289,14 @@ def test_catchup_does_not_wait_for_fresh_or_never_received_inputs():
     fresh = InputWatch(LIMIT, ('/odom', '/scan'))
     never = CatchUp(fresh, ('/odom', '/scan'), 0.1, 1.0)
     assert never.lagging(0.2) == []           # the start-up wait is the node's own
+
+
+def test_catchup_holds_each_input_to_its_own_age():
+    """/odom is held to 30 ms (the lockstep's hold on the odometry), /scan to 0.1 s."""
+    watch = InputWatch(LIMIT, ('/odom', '/scan'))
+    watch.seen('/odom', 1.0, 1.0)
+    watch.seen('/scan', 1.0, 1.0)
+    catchup = CatchUp(watch, ('/odom', '/scan'), {'/odom': 0.03, '/scan': 0.1}, 1.0)
+    assert catchup.lagging(1.02) == []
+    assert catchup.lagging(1.05) == ['/odom']
+    assert catchup.lagging(1.15) == ['/odom', '/scan']

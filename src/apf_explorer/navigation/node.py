@@ -43,8 +43,9 @@ holds the wheels at zero until it is fresh again
 (:class:`~apf_explorer.navigation.safety.InputWatch`); one older than
 ``~max_stale_time`` ends the mission ``aborted`` ("no /odom for 30.0 s ..."), the robot
 stopped: a dead ArUco node ends it so, never ``not_found``. Before each cycle the
-controller waits for an /odom or /scan older than ``~input_wait_age`` whose messages
-are still on their way, at most ``~input_wait_wall`` of wall time
+controller waits for an /odom older than ``~odom_wait_age`` or a /scan older than
+``~scan_wait_age`` whose messages are still on their way (with the setpoint held, so
+the lockstepped simulator waits too), at most ``~input_wait_wall`` of wall time
 (:class:`~apf_explorer.navigation.safety.CatchUp`; ``input_waits`` in the result). A message with non-finite or
 absurd values (:mod:`apf_explorer.inputcheck`: a NaN pose, a scan of NaNs, an id beyond
 the dictionary) is refused as missing data, counted (``refused_inputs`` in the result)
@@ -136,12 +137,13 @@ def read_params(get_param):
             raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
                                     "~%s=%r [s]" % (p['max_stale_time'], key, p[key]))
     # the controller's wait for /odom and /scan still on their way (safety.CatchUp)
-    p['input_wait_age'] = pos(g, '~input_wait_age', 0.1)
+    p['odom_wait_age'] = pos(g, '~odom_wait_age', 0.03)
+    p['scan_wait_age'] = pos(g, '~scan_wait_age', 0.1)
     p['input_wait_wall'] = pos(g, '~input_wait_wall', 1.0)
-    if p['input_wait_age'] >= p['stale_timeout']:
-        raise params.ParamError("parameter ~input_wait_age=%r: expected less than "
-                                "~stale_timeout=%r [s]" % (p['input_wait_age'],
-                                                           p['stale_timeout']))
+    for key in ('odom_wait_age', 'scan_wait_age'):
+        if p[key] >= p['stale_timeout']:
+            raise params.ParamError("parameter ~%s=%r: expected less than ~stale_timeout="
+                                    "%r [s]" % (key, p[key], p['stale_timeout']))
     p['warn_period'] = pos(g, '~warn_period', 2.0)
     # issue 15: absurd input refused (apf_explorer.inputcheck)
     p['max_abs_position'] = pos(g, '~max_abs_position', 1000.0)
@@ -327,7 +329,9 @@ class NavigationNode(object):
         self._markers_name = rospy.resolve_name(MARKERS_TOPIC)
         self.watch = input_watch(cfg, self._odom_name, self._scan_name, self._markers_name)
         self.catchup = CatchUp(self.watch, (self._odom_name, self._scan_name),
-                               cfg['input_wait_age'], cfg['input_wait_wall'])
+                               {self._odom_name: cfg['odom_wait_age'],
+                                self._scan_name: cfg['scan_wait_age']},
+                               cfg['input_wait_wall'])
         self.refusals = inputcheck.Refusals()   # refused input messages, per topic
         self._status_lock = threading.Lock()
         self._finished = threading.Event()

@@ -166,13 +166,19 @@ class CatchUp:
     on is not waited for again until it is received again: a dead sensor costs one
     ``wall_limit``, and its stop still comes ``stale_timeout`` of simulated time after
     its last message. ``names``: the inputs waited for (those the lockstep covers by
-    way of the controller: /odom, /scan), a subset of ``watch``'s.
+    way of the controller: /odom, /scan), a subset of ``watch``'s; ``hold_age``: one
+    age for all or {name: age}. With a tight age for /odom (30 ms) this is also the
+    lockstep's hold on the odometry: the simulator, held for the setpoint, cannot run
+    ahead of the odometry the controller used, so /odom need not be a lockstep topic
+    of its own (100 messages a simulated second fewer for both processes).
     """
 
     def __init__(self, watch, names, hold_age, wall_limit, wall_clock=time.monotonic):
         self.watch = watch
         self.names = tuple(names)
-        self.hold_age = float(hold_age)
+        if not isinstance(hold_age, dict):
+            hold_age = {n: hold_age for n in self.names}
+        self.hold_age = {n: float(hold_age[n]) for n in self.names}
         self.wall_limit = float(wall_limit)
         self._wall_clock = wall_clock
         self._given_up = set()
@@ -189,7 +195,7 @@ class CatchUp:
         watch = self.watch
         return [n for n in self.names if n not in self._given_up
                 and watch.received(n)
-                and self.hold_age < watch.age(n, now) <= watch.limits[n]]
+                and self.hold_age[n] < watch.age(n, now) <= watch.limits[n]]
 
     def wait(self, cond, clock, is_shutdown, poll=0.005):
         """Wait while an input lags (see the class); ``cond``: a threading.Condition held

@@ -28,7 +28,6 @@ import threading
 import time
 
 import rospy
-from rospy.rostime import _set_rostime
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -46,7 +45,7 @@ from apf_explorer.sim.command import CommandTimeout
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
-from apf_explorer.simrate import request_rates, synchronous_publisher
+from apf_explorer.simrate import request_rates, set_sim_time, synchronous_publisher
 
 
 # the clock topics, by the name of their rate parameter (without "_rate")
@@ -542,7 +541,7 @@ class SimNode:
                 self.m_clock.clock = stamp
                 for pub in due:
                     pub.publish(self.m_clock)
-                _set_rostime(stamp)     # this node's own clock, without subscribing to it
+                set_sim_time(stamp)     # this node's own clock, without subscribing to it
                 if self.lockstep.topics:
                     self.lockstep.wait(t - self._tick_period, rospy.is_shutdown)
                 self._pace(t)
@@ -602,7 +601,7 @@ def main():
         # The simulator is the source of /clock: it must not subscribe to its own /clock
         # (a thread deserialising 400 messages a second); it sets rospy's time itself.
         rospy.init_node("sim", disable_rostime=True)
-        _set_rostime(rospy.Time(0))
+        set_sim_time(rospy.Time(0))
         node = SimNode()
         rospy.loginfo("sim: world %s loaded, %d models; stepping at %.0f Hz"
                       % (node.world_path, len(node.world.models), 1.0 / node.cfg.physics_dt))

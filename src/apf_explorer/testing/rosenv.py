@@ -23,6 +23,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 import uuid
@@ -98,6 +99,19 @@ def free_port():
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+#: the package's launch files that start a simulator (a new time line)
+SIM_LAUNCHES = ("sim.launch", "mission.launch", "mission_core.launch")
+
+
+def forget_sim_time():
+    """This process's simulated time back to 0, if it is a rospy node on simulated time."""
+    rospy = sys.modules.get("rospy")
+    if rospy is None or rospy.rostime.is_wallclock():
+        return
+    from apf_explorer.simrate import set_sim_time
+    set_sim_time(rospy.Time(0))
 
 
 class RosEnv:
@@ -214,7 +228,14 @@ class RosEnv:
         return proc
 
     def launch(self, launch_file, package="apf_explorer", log_name=None, **args):
-        """Start ``roslaunch package launch_file name:=value ...``; returns the Popen."""
+        """Start ``roslaunch package launch_file name:=value ...``; returns the Popen.
+
+        A launch that starts a simulator (:data:`SIM_LAUNCHES`) first sets this process's
+        simulated time back to 0 if it runs rospy: until the new simulator's first /clock
+        its time would stay where the previous one left it, and a wait for "simulated
+        time >= t" would be over before the new run began."""
+        if launch_file in SIM_LAUNCHES:
+            forget_sim_time()
         cmd = ["roslaunch", package, launch_file] + ["%s:=%s" % kv for kv in args.items()]
         return self._spawn(cmd, log_name or "%s.log" % launch_file.replace("/", "_"))
 
