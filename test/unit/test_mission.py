@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from apf_explorer.navigation import node as navnode
+from apf_explorer.navigation.activities import oscillating
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation, PolarMemory,
@@ -518,15 +519,16 @@ def test_report_profile_has_no_fallback_and_no_new_minimum_tests():
 
 def test_oscillation_is_a_minimum_when_the_robot_stays_put_far_from_its_goal():
     mission, _ = default_mission(1, rooms=[Room('far', (8.0, 0.0), (1.0, 0.0))])
-    goto = types.SimpleNamespace(window=[])
+    samples = []
     pos = np.zeros(2)
-    hits = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k), pos + 0.05 * (k % 2),
-                                 8.0) for k in range(100)]
+    switch = mission.planner.gains.switch_radius
+    hits = [oscillating(samples, 0.1 * k, pos + 0.05 * (k % 2), 8.0, mission.cfg, switch)
+            for k in range(100)]
     window = mission.cfg.oscillation_window
     assert not any(hits[:int(window / 0.1)]) and hits[-1]
-    goto = types.SimpleNamespace(window=[])
-    moving = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k),
-                                   np.array([0.05 * k, 0.0]), 8.0) for k in range(100)]
+    samples = []
+    moving = [oscillating(samples, 0.1 * k, np.array([0.05 * k, 0.0]), 8.0, mission.cfg,
+                          switch) for k in range(100)]
     assert not any(moving)
 
 
