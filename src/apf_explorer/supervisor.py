@@ -9,8 +9,10 @@ It owns the run folder of a mission and what happens around the navigation node:
   ``tf`` with ``~record_tf``);
 - shows one progress line while the mission runs (state, room, simulated time,
   real-time factor, distance driven by odometry), refreshed in place on a terminal;
-- when the navigation node publishes its result (``mission/result``, latched JSON) or
-  disappears without one (then the outcome is ``aborted``), saves the map with
+- when the navigation node publishes its result (``mission/result``, latched JSON, the
+  record of :mod:`apf_explorer.navigation.result`, checked against its schema; the
+  ``mission/status`` line is only shown, never parsed) or disappears without one (then
+  its result file, else the outcome is ``aborted``), saves the map with
   map_saver, stops the recorder, writes ``result.json``, runs the bag analysis
   (``report.md`` and figures) and prints a summary table and the paths it wrote;
 - exits 0 when the mission ended ``found`` or ``not_found``, 1 otherwise, which ends
@@ -255,10 +257,11 @@ class Supervisor:
             self.status = msg.data
 
     def _on_result(self, msg):
+        from apf_explorer.navigation import result as mission_result
         try:
-            result = json.loads(msg.data)
-        except ValueError:
-            self.rospy.logwarn("mission_supervisor: mission/result is not JSON: %r" % msg.data[:80])
+            result = mission_result.parse(msg.data)
+        except mission_result.ResultError as err:
+            self.rospy.logwarn("mission_supervisor: %s: %r" % (err, msg.data[:80]))
             return
         with self._lock:
             self.result = result
@@ -408,24 +411,26 @@ class Supervisor:
                 "sim_time_s": round(self.rospy.get_time(), 3)}
 
     def _result_from_navigation(self, reason):
-        """The navigation node's result file in the run folder, else its last status."""
+        """No result on mission/result: the navigation node's result file in the run
+        folder (the same record), else ``aborted``. The status line is for people: its
+        text is quoted in the reason, never read for the outcome."""
         if not self.mission_started():
             return {"outcome": "aborted",
                     "reason": reason or "shut down before the mission started",
                     "sim_time_s": round(self.rospy.get_time(), 3)}
-        result = read_json(os.path.join(self.run_dir, "navigation_result.json"))
+        from apf_explorer.navigation import result as mission_result
+        path = os.path.join(self.run_dir, "navigation_result.json")
+        result = read_json(path)
         if result is not None:
-            return result
+            try:
+                return mission_result.check(result)
+            except mission_result.ResultError as err:
+                reason = "%s: %s" % (path, err)
         with self._lock:
             status = self.status
-        if status.startswith("done") and ": " in status:
-            detail = status.split(": ", 1)[1]
-            outcome = ("aborted" if detail.startswith("aborted") else
-                       "not_found" if " not found" in detail else
-                       "found" if detail.startswith("found") else "aborted")
-            return {"outcome": outcome, "reason": detail,
-                    "sim_time_s": round(self.rospy.get_time(), 3)}
-        return {"outcome": "aborted", "reason": reason or "shut down before the mission ended",
+        return {"outcome": "aborted",
+                "reason": "%s (no result record; last status: %s)"
+                          % (reason or "shut down before the mission ended", status),
                 "sim_time_s": round(self.rospy.get_time(), 3)}
 
     def finish(self, result):

@@ -1,6 +1,6 @@
 """Mission supervisor's ROS-free parts: run folder name, record topic list, summary table,
-the outcome recovered from the navigation's last status line, the node errors it picks
-up (its own launch's only, on a fake master), whether the mission started, and the
+the outcome taken from the navigation's result record (never its status line), the node
+errors it picks up (its own launch's only, on a fake master), whether the mission started, and the
 result of a mission that never started."""
 import json
 import os
@@ -43,17 +43,35 @@ def test_summary_table_lists_the_key_figures():
     assert len({len(line) for line in lines}) == 1        # an aligned table
 
 
-@pytest.mark.parametrize("status,outcome", [
-    ("done room=room3: found 8 in room3, back at base", "found"),
-    ("done room=-: 99 not found in any room, back at base", "not_found"),
-    ("done room=room2: aborted: time limit of 900 s (simulated) reached", "aborted"),
-    ("transit room=room1: going to room1 (7.80, -2.50)", "aborted"),
+@pytest.mark.parametrize("status", [
+    "done room=room3: found 8 in room3, back at base",
+    "done room=-: 99 not found in any room, back at base",
+    "done room=room2: aborted: time limit of 900 s (simulated) reached",
+    "transit room=room1: going to room1 (7.80, -2.50)",
 ])
-def test_outcome_from_the_last_status(tmp_path, status, outcome):
+def test_outcome_from_the_result_record_never_from_the_status_line(tmp_path, status):
+    # issue 16: the status line is for people; without a record the mission is aborted
     sup = bare_supervisor(tmp_path, status, sim_time=12.5)
-    assert sup._result_from_navigation("gone")["outcome"] == outcome
+    result = sup._result_from_navigation("gone")
+    assert result["outcome"] == "aborted"
+    assert result["reason"] == "gone (no result record; last status: %s)" % status
     (tmp_path / "navigation_result.json").write_text('{"outcome": "found", "sim_time_s": 3}')
     assert sup._result_from_navigation("gone") == {"outcome": "found", "sim_time_s": 3}
+    (tmp_path / "navigation_result.json").write_text('{"outcome": "won", "sim_time_s": 3}')
+    assert sup._result_from_navigation("gone")["outcome"] == "aborted"
+
+
+def test_result_topic_record_is_checked(tmp_path):
+    sup = bare_supervisor(tmp_path, "done room=-: x", sim_time=1.0)
+    warnings = []
+    sup.result, sup.rospy.logwarn = None, warnings.append
+    for bad in ("not json", '{"reason": "no outcome"}', '{"outcome": "won"}',
+                '{"outcome": "found", "ids_seen": 3}'):
+        sup._on_result(types.SimpleNamespace(data=bad))
+    assert sup.result is None and len(warnings) == 4
+    assert all(w.startswith("mission_supervisor: mission result: ") for w in warnings)
+    sup._on_result(types.SimpleNamespace(data='{"outcome": "not_found", "reason": "r"}'))
+    assert sup.result == {"outcome": "not_found", "reason": "r"}
 
 
 # -- node errors, the mission's start, and the results of a mission that did not run -----

@@ -25,7 +25,7 @@ Topics (relative names; the launch file runs the node in the root namespace, so
   "stopped room=<room>: no /scan for 0.3 s ..." while the stale-input stop holds the
   wheels, the mission's line again when the data returns),
   ``mission/result`` (std_msgs/String, latched: the result record as JSON, once, at the
-  end), ``navigation/setpoint`` (nav_msgs/Odometry: pose = position setpoint, twist =
+  end; :mod:`apf_explorer.navigation.result`), ``navigation/setpoint`` (nav_msgs/Odometry: pose = position setpoint, twist =
   velocity setpoint; the robot's own position and zero while turning or stopped; every
   controller cycle, 100 Hz, so the simulator's lockstep can wait on it),
   ``navigation/tracking_error`` (std_msgs/Float64, the norm of eq. 46 on the point B,
@@ -80,6 +80,7 @@ from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, MissionConfig,
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
+from apf_explorer.navigation import result as mission_result
 from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
 from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
@@ -768,7 +769,7 @@ class NavigationNode(object):
                                      'gave_up': self.catchup.gave_up}
         rospy.loginfo("navigation: %s", json.dumps(
             {k: v for k, v in result.items() if k != 'minima'}))
-        self.p_result.publish(String(json.dumps(result)))
+        self.p_result.publish(String(mission_result.dumps(result)))
         if self.cfg['result_file']:
             write_json(self.cfg['result_file'], result)
         time.sleep(0.3)                # let the last zero wheel commands and status go out

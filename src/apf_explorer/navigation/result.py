@@ -36,8 +36,8 @@ FIELDS = {
     'minima': ((list,), "[{t, x, y, trigger, escape}] the local minima"),
 }
 
-#: What a reader needs at the least: the outcome and why.
-REQUIRED = ('outcome', 'reason')
+#: What a reader needs at the least.
+REQUIRED = ('outcome',)
 
 
 @dataclass
@@ -85,6 +85,11 @@ def check(record):
         raise ResultError("mission result: outcome=%r: expected one of %s"
                           % (record['outcome'], ", ".join(OUTCOMES)))
     return record
+
+
+def dumps(record):
+    """The JSON text of ``record``, checked first (what the navigation node publishes)."""
+    return json.dumps(check(record))
 
 
 def parse(text):
