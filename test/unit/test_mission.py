@@ -64,6 +64,27 @@ def free_scan(pose):
     return Scan(np.full(720, np.inf), -1.57, INC, pose, LASER_POSE, 0.1, 30.0)
 
 
+def ideal_scan(geometry, pose):
+    """The lidar of the ideal robot at ``pose``: ``geometry`` cast (None: nothing seen)."""
+    if geometry is None:
+        return free_scan(pose)
+    ranges, amin, inc = lidar_ranges(geometry, pose)
+    return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
+
+
+def ideal_move(cmd, x, y, yaw, vel, dt):
+    """The ideal robot after ``cmd``: at the setpoint (heading toward it), or turned."""
+    if cmd.mode == 'track':
+        nx, ny = cmd.sp_q
+        if math.hypot(nx - x, ny - y) > 1e-6:
+            yaw = math.atan2(ny - y, nx - x)
+        x, y, vel = nx, ny, cmd.sp_v
+    elif cmd.mode == 'rotate':
+        yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
+        vel = (0.0, 0.0)
+    return x, y, yaw, vel
+
+
 def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
     """The robot is where the setpoints put it; a marker is read within ``read`` m;
     the lidar sees ``geometry`` (None: nothing). Returns the list of
@@ -72,26 +93,13 @@ def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
     vel = (0.0, 0.0)
     trace = []
     t = 0.0
-
-    def scan_at(pose):
-        if geometry is None:
-            return free_scan(pose)
-        ranges, amin, inc = lidar_ranges(geometry, pose)
-        return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
-    scan = scan_at((x, y, yaw))
+    scan = ideal_scan(geometry, (x, y, yaw))
     while t < t_max and not mission.done:
         if int(round(t / dt)) % 4 == 0:
-            scan = scan_at((x, y, yaw))
+            scan = ideal_scan(geometry, (x, y, yaw))
         seen = tuple(i for i, p in markers.items() if math.hypot(x - p[0], y - p[1]) < read)
         cmd = mission.step(Observation(t, (x, y, yaw), vel, scan, seen, dt))
-        if cmd.mode == 'track':
-            nx, ny = cmd.sp_q
-            if math.hypot(nx - x, ny - y) > 1e-6:
-                yaw = math.atan2(ny - y, nx - x)
-            x, y, vel = nx, ny, cmd.sp_v
-        elif cmd.mode == 'rotate':
-            yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
-            vel = (0.0, 0.0)
+        x, y, yaw, vel = ideal_move(cmd, x, y, yaw, vel, dt)
         trace.append((t, x, y, yaw, cmd.mode, mission.state, mission.room, cmd.goal))
         t += dt
     return trace

@@ -32,7 +32,7 @@ from apf_explorer.navigation.mission import Observation, Room, Scan
 
 from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
 from test_mission import (IDEAL_MARKERS, ROOMS, WORLD, default_mission, fallback_mission,
-                          free_scan, raster, two_gap_grid, u_trap)
+                          free_scan, ideal_move, ideal_scan, raster, two_gap_grid, u_trap)
 
 GOLDEN = os.path.join(os.path.dirname(__file__), 'data', 'mission_golden.json')
 REGEN = os.environ.get('MISSION_GOLDEN_REGEN') == '1'
@@ -94,12 +94,6 @@ def scripted_run(mission, markers=None, geometry=None, t_max=600.0, dt=0.01, see
         def seen(t, pose, m):
             return tuple(i for i, p in markers.items()
                          if math.hypot(pose[0] - p[0], pose[1] - p[1]) < 1.2)
-
-    def scan_at(pose):
-        if geometry is None:
-            return free_scan(pose)
-        ranges, amin, inc = lidar_ranges(geometry, pose)
-        return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
     k = 0
     scan = None
     while k * dt < t_max and not mission.done:
@@ -107,17 +101,10 @@ def scripted_run(mission, markers=None, geometry=None, t_max=600.0, dt=0.01, see
         while events and events[0][0] <= t:
             events.pop(0)[1](mission)
         if k >= no_scan_steps and (scan is None or k % 4 == 0):
-            scan = scan_at((x, y, yaw))
+            scan = ideal_scan(geometry, (x, y, yaw))
         cmd = mission.step(Observation(t, (x, y, yaw), vel, scan, seen(t, (x, y, yaw), mission),
                                        dt))
-        if cmd.mode == 'track':
-            nx, ny = cmd.sp_q
-            if math.hypot(nx - x, ny - y) > 1e-6:
-                yaw = math.atan2(ny - y, nx - x)
-            x, y, vel = nx, ny, cmd.sp_v
-        elif cmd.mode == 'rotate':
-            yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
-            vel = (0.0, 0.0)
+        x, y, yaw, vel = ideal_move(cmd, x, y, yaw, vel, dt)
         k += 1
     for _ in range(3):                 # a done mission only stops
         mission.step(Observation(k * dt, (x, y, yaw), vel, scan, (), dt))
