@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from apf_explorer.navigation import node as navnode
+from apf_explorer.navigation.activities import oscillating
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation, PolarMemory,
@@ -63,6 +64,27 @@ def free_scan(pose):
     return Scan(np.full(720, np.inf), -1.57, INC, pose, LASER_POSE, 0.1, 30.0)
 
 
+def ideal_scan(geometry, pose):
+    """The lidar of the ideal robot at ``pose``: ``geometry`` cast (None: nothing seen)."""
+    if geometry is None:
+        return free_scan(pose)
+    ranges, amin, inc = lidar_ranges(geometry, pose)
+    return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
+
+
+def ideal_move(cmd, x, y, yaw, vel, dt):
+    """The ideal robot after ``cmd``: at the setpoint (heading toward it), or turned."""
+    if cmd.mode == 'track':
+        nx, ny = cmd.sp_q
+        if math.hypot(nx - x, ny - y) > 1e-6:
+            yaw = math.atan2(ny - y, nx - x)
+        x, y, vel = nx, ny, cmd.sp_v
+    elif cmd.mode == 'rotate':
+        yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
+        vel = (0.0, 0.0)
+    return x, y, yaw, vel
+
+
 def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
     """The robot is where the setpoints put it; a marker is read within ``read`` m;
     the lidar sees ``geometry`` (None: nothing). Returns the list of
@@ -71,26 +93,13 @@ def ideal_run(mission, markers, read=1.2, t_max=600.0, dt=0.01, geometry=None):
     vel = (0.0, 0.0)
     trace = []
     t = 0.0
-
-    def scan_at(pose):
-        if geometry is None:
-            return free_scan(pose)
-        ranges, amin, inc = lidar_ranges(geometry, pose)
-        return Scan(ranges, amin, inc, pose, LASER_POSE, 0.1, 30.0)
-    scan = scan_at((x, y, yaw))
+    scan = ideal_scan(geometry, (x, y, yaw))
     while t < t_max and not mission.done:
         if int(round(t / dt)) % 4 == 0:
-            scan = scan_at((x, y, yaw))
+            scan = ideal_scan(geometry, (x, y, yaw))
         seen = tuple(i for i, p in markers.items() if math.hypot(x - p[0], y - p[1]) < read)
         cmd = mission.step(Observation(t, (x, y, yaw), vel, scan, seen, dt))
-        if cmd.mode == 'track':
-            nx, ny = cmd.sp_q
-            if math.hypot(nx - x, ny - y) > 1e-6:
-                yaw = math.atan2(ny - y, nx - x)
-            x, y, vel = nx, ny, cmd.sp_v
-        elif cmd.mode == 'rotate':
-            yaw = math.remainder(yaw + cmd.w * dt, 2 * math.pi)
-            vel = (0.0, 0.0)
+        x, y, yaw, vel = ideal_move(cmd, x, y, yaw, vel, dt)
         trace.append((t, x, y, yaw, cmd.mode, mission.state, mission.room, cmd.goal))
         t += dt
     return trace
@@ -518,15 +527,16 @@ def test_report_profile_has_no_fallback_and_no_new_minimum_tests():
 
 def test_oscillation_is_a_minimum_when_the_robot_stays_put_far_from_its_goal():
     mission, _ = default_mission(1, rooms=[Room('far', (8.0, 0.0), (1.0, 0.0))])
-    goto = types.SimpleNamespace(window=[])
+    samples = []
     pos = np.zeros(2)
-    hits = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k), pos + 0.05 * (k % 2),
-                                 8.0) for k in range(100)]
+    switch = mission.planner.gains.switch_radius
+    hits = [oscillating(samples, 0.1 * k, pos + 0.05 * (k % 2), 8.0, mission.cfg, switch)
+            for k in range(100)]
     window = mission.cfg.oscillation_window
     assert not any(hits[:int(window / 0.1)]) and hits[-1]
-    goto = types.SimpleNamespace(window=[])
-    moving = [mission._oscillating(goto, types.SimpleNamespace(t=0.1 * k),
-                                   np.array([0.05 * k, 0.0]), 8.0) for k in range(100)]
+    samples = []
+    moving = [oscillating(samples, 0.1 * k, np.array([0.05 * k, 0.0]), 8.0, mission.cfg,
+                          switch) for k in range(100)]
     assert not any(moving)
 
 
