@@ -9,17 +9,18 @@ is not.
 """
 import math
 
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 import rospy
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
+from test_sim import start_sim
 
-from apf_explorer.sim import raycast2d, sdf
+from apf_explorer.sim import raycast2d
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
-
-from test_sim import start_sim
+from apf_explorer.worlds.config import load_config
+from apf_explorer.worlds.sdf_reader import load_world
 
 LIDAR_OFFSET = (0.15, 0.0, 0.2)   # [m] hokuyo in robot_footprint (urdf/robot.urdf.xacro)
 AGREE = 0.05                      # [m] a ray agrees with the geometry within this
@@ -64,8 +65,8 @@ def scan_at_rest(env, name, world_path, **spawn):
 @pytest.fixture(scope="module")
 def worlds(tmp_path_factory):
     out = tmp_path_factory.mktemp("generated")
-    cfg = generator.load_config()
-    base = sdf.load_world(cfg.path(cfg.base_world))
+    cfg = load_config()
+    base = load_world(cfg.path(cfg.base_world))
     random_path, trap_path = str(out / "random.world"), str(out / "trap.world")
     random_world = generator.save(generator.generate_world(WORLD_SEED, cfg), random_path)
     trap_gen = generator.trap_world(TRAP_SEED, cfg)

@@ -16,19 +16,20 @@ import os
 import subprocess
 import time
 
+from nav_msgs.msg import MapMetaData, OccupancyGrid
+from nav_msgs.srv import GetMap
 import numpy as np
 import pytest
 import rospy
-import tf2_ros
-from nav_msgs.msg import MapMetaData, OccupancyGrid
-from nav_msgs.srv import GetMap
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty
+import tf2_ros
 
 from apf_explorer.mapping import mapfile
 from apf_explorer.mapping.grid import LIDAR_HEIGHT, compare_with_truth, rasterize_footprints
-from apf_explorer.sim.sdf import footprints_2d, load_world
 from apf_explorer.testing.probe import TopicLog, WheelCommander, wait_sim, wait_until
+from apf_explorer.worlds.derived import footprints_2d
+from apf_explorer.worlds.sdf_reader import load_world
 
 PKG = os.path.join(os.path.dirname(__file__), "..", "..")
 WORLD = os.path.join(PKG, "worlds", "rooms.world")

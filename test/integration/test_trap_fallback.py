@@ -15,13 +15,14 @@ comes back to the base, no contact. Wall-clock figures are only timeouts.
 import json
 import math
 
-import numpy as np
 from nav_msgs.msg import Odometry
+import numpy as np
 from std_msgs.msg import UInt32
 
 from apf_explorer.analysis import montecarlo as mc
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
+from apf_explorer.worlds.config import load_config, trap_variants
 
 VARIANT = 'base_room1_mid_U'
 WORLD_SEED = 100
@@ -31,8 +32,8 @@ WALL_LIMIT = 1800.0         # [s] wall-clock timeout only (a loaded 2-core machi
 
 
 def test_trap_on_the_first_leg_is_passed_on_a_planned_path(ros_env, tmp_path):
-    cfg = generator.load_config()
-    index = [v.name for v in generator.trap_variants(cfg)].index(VARIANT)
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index(VARIANT)
     gen = generator.trap_world(WORLD_SEED, cfg, variant=index)
     world = str(tmp_path / 'trap.world')
     generator.save(gen, world)

@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from apf_explorer.kinematics import wheels_to_unicycle
-from apf_explorer.sim import sdf
+from apf_explorer.worlds.derived import aruco_markers, footprints_2d
+from apf_explorer.worlds.sdf_reader import load_world
 
 WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4
 # Robot outline in its own frame: chassis 0.4 long, wheels' outer faces at +-0.225.
@@ -36,9 +37,9 @@ class Geometry:
 
     @classmethod
     def from_world(cls, path):
-        world = sdf.load_world(path)
+        world = load_world(path)
         segs, circles, polys = [], [], []
-        for fp in sdf.footprints_2d(world):
+        for fp in footprints_2d(world):
             if fp.kind == 'circle':
                 circles.append((fp.centre[0], fp.centre[1], fp.radius))
             else:
@@ -48,7 +49,7 @@ class Geometry:
                     segs.append((a[0], a[1], b[0], b[1]))
         g = cls(segs, circles)
         g.polygons = polys
-        g.markers = sdf.aruco_markers(world)
+        g.markers = aruco_markers(world)
         return g
 
     def cast(self, origin, angles, max_range):

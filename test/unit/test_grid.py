@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from apf_explorer.mapping.grid import (FREE, OCCUPIED, UNKNOWN, OccupancyGrid, classify_beams,
-                                       compare_with_truth, rasterize_footprints)
-from apf_explorer.sim.sdf import Footprint
+from apf_explorer.mapping.grid import (FREE, OCCUPIED, UNKNOWN, OccupancyGrid,
+                                       classify_beams, compare_with_truth,
+                                       rasterize_footprints)
+from apf_explorer.worlds.derived import Footprint
 
 RES = 0.05
 

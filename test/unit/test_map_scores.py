@@ -13,7 +13,7 @@ from apf_explorer.analysis import map_scores as S
 from apf_explorer.errors import UserError
 from apf_explorer.mapping.grid import compare_with_truth, rasterize_footprints
 from apf_explorer.mapping.mapfile import save_map
-from apf_explorer.sim.sdf import Footprint
+from apf_explorer.worlds.derived import Footprint
 
 WORLD = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'rooms.world')
 RES, ORIGIN, SIZE = 0.05, (-12.0, -12.0, 0.0), 480     # the mission's map (mapping.yaml)

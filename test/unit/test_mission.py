@@ -12,6 +12,7 @@ import math
 import os
 import types
 
+from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
 import numpy as np
 import pytest
 import yaml
@@ -19,11 +20,10 @@ import yaml
 from apf_explorer.navigation import node as navnode
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
-from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation, PolarMemory,
-                                             Room, Scan, parse_marker_id, parse_rooms)
+from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation,
+                                             PolarMemory, Room, Scan, parse_marker_id,
+                                             parse_rooms)
 from apf_explorer.params import ParamError
-
-from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.join(HERE, '..', '..')
@@ -481,8 +481,9 @@ def test_generated_first_leg_trap_is_passed_on_the_map_without_contact(tmp_path,
     follows it, the mission finds 582 in room 1 and comes home past the trap again."""
     from apf_explorer.analysis import montecarlo as mc
     from apf_explorer.worlds import generator as gen
-    cfg = gen.load_config()
-    index = [v.name for v in gen.trap_variants(cfg)].index(variant)
+    from apf_explorer.worlds.config import load_config, trap_variants
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index(variant)
     gw = gen.trap_world(100 + index, cfg, variant=index)
     path = str(tmp_path / 'trap.world')
     gen.save(gw, path)
@@ -609,8 +610,9 @@ def test_trap_beside_a_door_met_twice_is_passed_within_a_minute():
     followed with repeat_eta_0 and gets through. The mission up to room 2."""
     from apf_explorer.analysis import montecarlo as mc
     from apf_explorer.worlds import generator as gen
-    cfg = gen.load_config()
-    index = [v.name for v in gen.trap_variants(cfg)].index('room1_room2_door_U')
+    from apf_explorer.worlds.config import load_config, trap_variants
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index('room1_room2_door_U')
     gw = gen.trap_world(767009, cfg, variant=index)
     path = os.path.join(os.environ.get('TMPDIR', '/tmp'), 'trap10_%d.world' % os.getpid())
     gen.save(gw, path)

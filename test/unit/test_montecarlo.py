@@ -288,8 +288,8 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     assert [c["seed"] for c in calls] == [r.noise_seed for r in plan]
     assert [c["marker_id"] for c in calls[:3]] == [r.marker_id for r in plan[:3]]
     # the trap run searches the marker of the room its variant's leg leads the mission to
-    from apf_explorer.worlds import generator
-    variants = generator.trap_variants(generator.load_config())
+    from apf_explorer.worlds.config import load_config, trap_variants
+    variants = trap_variants(load_config())
     spec = mc.plan_runs(3, 1, 0, [582, 26, 8], variants=len(variants))[3]
     room = variants[spec.variant].leg.marker_room
     assert calls[3]["marker_id"] == {"room1": 582, "room2": 26, "room3": 8}[room]
@@ -308,8 +308,8 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
 
 
 def test_trap_runs_cycle_through_every_trap_variant():
-    from apf_explorer.worlds import generator
-    n = len(generator.trap_variants(generator.load_config()))
+    from apf_explorer.worlds.config import load_config, trap_variants
+    n = len(trap_variants(load_config()))
     runs = mc.plan_runs(0, 2 * n, 5, [582, 26, 8], variants=n)
     got = [r.variant for r in runs]
     assert sorted(got[:n]) == list(range(n)) and got[n:] == got[:n]

@@ -23,12 +23,13 @@ import numpy as np
 import pybullet
 import pytest
 
-from apf_explorer.sim import raycam, textures
+from apf_explorer.sim import raycam
 from apf_explorer.sim.renderer import PyBulletCamera
-from apf_explorer.sim.sdf import load_world
 from apf_explorer.sim.sensors import CameraModel
 from apf_explorer.sim.world import build_world
 from apf_explorer.vision.detector import MarkerDetector
+from apf_explorer.worlds import textures
+from apf_explorer.worlds.sdf_reader import load_world
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROOMS = os.path.join(ROOT, "worlds", "rooms.world")

@@ -1,4 +1,5 @@
-"""Tests of the SDF loader (apf_explorer.sim.sdf): the shipped world, bad worlds, the CLI.
+"""Tests of the SDF reader (apf_explorer.worlds.sdf_reader) and what is derived from a world:
+the shipped world, bad worlds, the CLI.
 
 The expected geometry is that of /work/shared/reference/original-world.md (the original
 Gazebo project), repeated here once as the pass/fail reference.
@@ -12,8 +13,12 @@ import numpy as np
 import pytest
 
 import apf_explorer
-from apf_explorer.sim import sdf
-from apf_explorer.sim.sdf import WorldError, load_world
+from apf_explorer.transforms import quaternion_from_matrix
+from apf_explorer.viz.world_markers import marker_primitives
+from apf_explorer.worlds.derived import aruco_markers, footprints_2d
+from apf_explorer.worlds.model import WorldError
+from apf_explorer.worlds.model import rotation_rpy
+from apf_explorer.worlds.sdf_reader import load_world
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROOMS = os.path.join(ROOT, "worlds", "rooms.world")
@@ -74,7 +79,7 @@ def test_rooms_world_has_cylinders_and_ground(rooms):
 
 
 def test_rooms_world_markers(rooms):
-    markers = {m.id: m for m in sdf.aruco_markers(rooms)}
+    markers = {m.id: m for m in aruco_markers(rooms)}
     assert set(markers) == set(MARKERS)
     for marker_id, (centre, facing) in MARKERS.items():
         marker = markers[marker_id]
@@ -91,7 +96,7 @@ def test_marker_plates_lie_flat_on_a_wall_face(rooms):
     """The back of each plate touches a wall's face: in front of the wall, not inside it."""
     walls = [p for p in rooms.placed_shapes() if p.model.name.startswith("wall_")
              and p.shape.collision]
-    for marker in sdf.aruco_markers(rooms):
+    for marker in aruco_markers(rooms):
         back = np.array(marker.position) - np.array(marker.normal) * PLATE_SIZE[0]
         touching = []
         for wall in walls:
@@ -102,7 +107,7 @@ def test_marker_plates_lie_flat_on_a_wall_face(rooms):
 
 
 def test_footprints(rooms):
-    prints = sdf.footprints_2d(rooms)
+    prints = footprints_2d(rooms)
     polygons = [f for f in prints if f.kind == "polygon"]
     circles = [f for f in prints if f.kind == "circle"]
     assert (len(polygons), len(circles)) == (17, 3)      # the ground plane is left out
@@ -120,7 +125,7 @@ def test_footprints(rooms):
 
 
 def test_marker_primitives(rooms):
-    items = sdf.marker_primitives(rooms)
+    items = marker_primitives(rooms)
     kinds = [i["kind"] for i in items]
     # 17 walls + 3 plates + 3 printed squares are cubes; 3 cylinders; the ground left out.
     assert (kinds.count("cube"), kinds.count("cylinder"), len(items)) == (23, 3, 26)
@@ -155,7 +160,7 @@ def test_poses_compose_model_link_shape(tmp_path):
     # model yaw 90 deg: link +x offset lands on world +y; visual +y offset on world -x.
     assert np.allclose(placed.position, (1 - 1, 2 + 1, 3))
     # orientation: yaw 90 deg after roll 90 deg
-    expected = sdf.rotation_rpy(0, 0, math.pi / 2) @ sdf.rotation_rpy(math.pi / 2, 0, 0)
+    expected = rotation_rpy(0, 0, math.pi / 2) @ rotation_rpy(math.pi / 2, 0, 0)
     assert np.allclose(placed.rotation, expected)
     assert np.allclose(placed.quaternion, (0.5, 0.5, 0.5, 0.5))
 
@@ -163,12 +168,12 @@ def test_poses_compose_model_link_shape(tmp_path):
 @pytest.mark.parametrize("rpy", [(0.3, -0.2, 2.5), (3.0, 0.1, -3.0), (0.0, 1.5, 0.0),
                                  (math.pi, 0.0, 0.0), (0.0, 0.0, math.pi)])
 def test_quaternion_from_matrix_round_trips(rpy):
-    x, y, z, w = sdf.quaternion_from_matrix(sdf.rotation_rpy(*rpy))
+    x, y, z, w = quaternion_from_matrix(rotation_rpy(*rpy))
     rebuilt = np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    assert np.allclose(rebuilt, sdf.rotation_rpy(*rpy))
+    assert np.allclose(rebuilt, rotation_rpy(*rpy))
 
 
 def test_tilted_shapes_have_convex_footprints(tmp_path):
@@ -177,7 +182,7 @@ def test_tilted_shapes_have_convex_footprints(tmp_path):
         <collision name="box"><geometry><box><size>1 2 0.5</size></box></geometry></collision>
         <collision name="can"><geometry><cylinder><radius>0.2</radius><length>1</length>
         </cylinder></geometry></collision></link></model>""")
-    for footprint in sdf.footprints_2d(load_world(path)):
+    for footprint in footprints_2d(load_world(path)):
         points = np.array(footprint.points)
         assert footprint.kind == "polygon" and len(points) >= 6
         edges = np.roll(points, -1, axis=0) - points
@@ -324,7 +329,7 @@ def test_file_texture_is_resolved_next_to_the_world(tmp_path):
 
 def run_cli(path):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(apf_explorer.__file__)))
-    return subprocess.run([sys.executable, "-m", "apf_explorer.sim.sdf", path], env=env,
+    return subprocess.run([sys.executable, "-m", "apf_explorer.worlds.sdf_reader", path], env=env,
                           capture_output=True, text=True, check=False)
 
 

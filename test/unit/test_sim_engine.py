@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from test_urdf import XACRO
 
-from apf_explorer.sim import sdf
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.engine import Simulation
 from apf_explorer.sim.robot import render_xacro
-from test_urdf import XACRO
+from apf_explorer.worlds.sdf_reader import load_world
 
 HOKUYO_X = 0.15  # [m] lidar ahead of robot_footprint (URDF)
 
@@ -34,7 +34,7 @@ def urdf():
 def make_sim(tmp_path, urdf, wall_face_x=2.0 + HOKUYO_X, **cfg):
     path = tmp_path / "wall.world"
     path.write_text(WALL_WORLD.format(x=wall_face_x + 0.1))
-    return Simulation(SimConfig(**cfg), sdf.load_world(str(path)), urdf,
+    return Simulation(SimConfig(**cfg), load_world(str(path)), urdf,
                       cache_dir=str(tmp_path / "cache"))
 
 
@@ -126,7 +126,7 @@ ROOMS = __import__("os").path.join(__import__("os").path.dirname(__file__), ".."
 @pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (0.0, 0.0, 2.0), (7.8, -2.5, -1.2),
                                   (-7.5, -1.5, 3.0), (6.0, 8.0, 0.7), (1.8, 0.3, 0.1)])
 def test_analytic_lidar_matches_pybullet_ray_casts(tmp_path, urdf, pose):
-    world = sdf.load_world(ROOMS)
+    world = load_world(ROOMS)
     sims = [Simulation(SimConfig(lidar_noise_sd=0.0, lidar_backend=b, spawn_x=pose[0],
                                  spawn_y=pose[1], spawn_yaw=pose[2]),
                        world, urdf, cache_dir=str(tmp_path / "cache"))
@@ -148,7 +148,7 @@ def test_analytic_lidar_falls_back_for_tilted_worlds(tmp_path, urdf):
     path = tmp_path / "tilted.world"
     path.write_text(WALL_WORLD.format(x=2.25).replace("<pose>2.25 0 1.4 0 0 0</pose>",
                                                       "<pose>2.25 0 1.4 0 0.3 0</pose>"))
-    sim = Simulation(SimConfig(lidar_backend="analytic"), sdf.load_world(str(path)), urdf,
+    sim = Simulation(SimConfig(lidar_backend="analytic"), load_world(str(path)), urdf,
                      cache_dir=str(tmp_path / "cache"))
     try:
         assert sim.raycaster is None

@@ -1,12 +1,17 @@
 """The simulator's fast paths (issue 8) give what the plain versions give: the wheel PID
 in floats, the lidar's back-face culling, the matcher's field from the grid's sums."""
 import math
+import os
 
 import numpy as np
 import pytest
 
-from apf_explorer.sim import raycast2d, sdf
+from apf_explorer.sim import raycast2d
 from apf_explorer.sim.pid import WheelPID
+from apf_explorer.worlds.derived import footprints_2d
+from apf_explorer.worlds.sdf_reader import load_world
+
+ROOMS = os.path.join(os.path.dirname(__file__), "..", "..", "worlds", "rooms.world")
 
 
 def test_pid_pair_equals_array_pid():
@@ -27,7 +32,7 @@ def test_pid_pair_equals_array_pid():
 def brute_force(world, origin, dirs, t_min, t_max):
     """Every footprint edge and circle against every ray, no culling."""
     best = np.full(len(dirs), np.inf)
-    for fp in sdf.footprints_2d(world):
+    for fp in footprints_2d(world):
         if not fp.zmin <= origin[2] <= fp.zmax:
             continue
         if fp.kind == "circle":
@@ -58,7 +63,7 @@ def brute_force(world, origin, dirs, t_min, t_max):
 
 
 def test_lidar_culling_matches_brute_force():
-    world = sdf.load_world(sdf.__file__.rsplit("/src/", 1)[0] + "/worlds/rooms.world")
+    world = load_world(ROOMS)
     caster = raycast2d.PlanarRaycaster(world)
     rng = np.random.default_rng(7)
     angles = np.linspace(-1.57, 1.57, 90)
@@ -78,7 +83,7 @@ def test_lidar_culling_matches_brute_force():
 def test_lidar_kernel_gives_the_numpy_bits():
     """raycast2d_kernel.c against the numpy version: the same distances, bit for bit, in
     the rooms world (boxes and cylinders), from outside, inside and right against them."""
-    world = sdf.load_world(sdf.__file__.rsplit("/src/", 1)[0] + "/worlds/rooms.world")
+    world = load_world(ROOMS)
     fast = raycast2d.PlanarRaycaster(world)
     slow = raycast2d.PlanarRaycaster(world, use_kernel=False)
     if fast._kernel is None:

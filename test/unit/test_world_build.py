@@ -19,9 +19,9 @@ import pybullet
 import pytest
 
 import apf_explorer
-from apf_explorer.sim import textures
-from apf_explorer.sim.sdf import load_world
 from apf_explorer.sim.world import build_world
+from apf_explorer.worlds import textures
+from apf_explorer.worlds.sdf_reader import load_world
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROOMS = os.path.join(ROOT, "worlds", "rooms.world")

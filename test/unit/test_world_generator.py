@@ -5,7 +5,7 @@ and trap worlds hold a U of three boxes across the leg, open toward the robot.
 
 Bounds from issue 9 (marker heights, cylinder shift) and config/montecarlo.yaml (the
 passable gap 2 x 0.31 + 0.2 m, the 0.81 m clearance of the spawn and arrival points).
-The geometric checks here use the walls' outlines from sdf.footprints_2d, not the
+The geometric checks here use the walls' outlines from footprints_2d, not the
 generator's own face bookkeeping."""
 import json
 import math
@@ -14,8 +14,12 @@ import os
 import numpy as np
 import pytest
 
-from apf_explorer.sim import sdf
+from apf_explorer import params
+from apf_explorer.worlds import config, geometry2d, placement, scene, sdf_writer
 from apf_explorer.worlds import generator as g
+from apf_explorer.worlds.derived import aruco_markers, footprints_2d
+from apf_explorer.worlds.model import WorldError
+from apf_explorer.worlds.sdf_reader import load_world
 
 SEEDS = range(12)
 ROOMS_WORLD = os.path.join(os.path.dirname(__file__), "..", "..", "worlds", "rooms.world")
@@ -28,12 +32,12 @@ EPS = 1e-6
 
 @pytest.fixture(scope="module")
 def cfg():
-    return g.load_config()
+    return config.load_config()
 
 
 @pytest.fixture(scope="module")
 def base():
-    return sdf.load_world(g.load_config().path("worlds/rooms.world"))
+    return load_world(config.load_config().path("worlds/rooms.world"))
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +49,7 @@ def worlds(cfg, tmp_path_factory):
         path = str(out / ("w%d.world" % seed))
         gen = g.generate_world(seed, cfg)
         g.save(gen, path)
-        made.append((sdf.load_world(path), g.load_metadata(path)))
+        made.append((load_world(path), g.load_metadata(path)))
     return made
 
 
@@ -56,26 +60,26 @@ def traps(cfg, tmp_path_factory):
     for seed in range(6):
         path = str(out / ("t%d.world" % seed))
         g.save(g.trap_world(seed, cfg), path)
-        made.append((sdf.load_world(path), g.load_metadata(path)))
+        made.append((load_world(path), g.load_metadata(path)))
     return made
 
 
 def walls_of(world):
-    return [(fp.model, g.ccw(np.array(fp.points))) for fp in sdf.footprints_2d(world)
+    return [(fp.model, geometry2d.ccw(np.array(fp.points))) for fp in footprints_2d(world)
             if fp.kind == "polygon"]
 
 
 def circles_of(world):
-    return {fp.model: fp for fp in sdf.footprints_2d(world) if fp.kind == "circle"}
+    return {fp.model: fp for fp in footprints_2d(world) if fp.kind == "circle"}
 
 
 def in_any(walls, p):
-    return [m for m, poly in walls if g.inside(poly, p, eps=-1e-9)]
+    return [m for m, poly in walls if geometry2d.inside(poly, p, eps=-1e-9)]
 
 
 def boundary_dist(poly, p):
     n = len(poly)
-    return min(g.segment_distance(poly[i], poly[(i + 1) % n], p) for i in range(n))
+    return min(geometry2d.segment_distance(poly[i], poly[(i + 1) % n], p) for i in range(n))
 
 
 def interior(meta, room):
@@ -94,7 +98,7 @@ def test_generated_worlds_load_and_keep_every_model(worlds, base):
     names = [m.name for m in base.models]
     for world, meta in worlds:
         assert [m.name for m in world.models] == names
-        assert sorted(m.id for m in sdf.aruco_markers(world)) == sorted(ORIGINAL_ROOMS)
+        assert sorted(m.id for m in aruco_markers(world)) == sorted(ORIGINAL_ROOMS)
         assert {m["id"]: m["room"] for m in meta["markers"]} == ORIGINAL_ROOMS
         assert meta["kind"] == "random" and meta["trap"] is None
         # walls and the ground are untouched
@@ -105,8 +109,8 @@ def test_generated_worlds_load_and_keep_every_model(worlds, base):
 
 def test_writer_round_trip_of_the_original(base, tmp_path):
     path = tmp_path / "rooms_copy.world"
-    path.write_text(g.world_to_sdf(base, "copy"))
-    copy = sdf.load_world(str(path))
+    path.write_text(sdf_writer.world_to_sdf(base, "copy"))
+    copy = load_world(str(path))
     a, b = list(base.placed_shapes()), list(copy.placed_shapes())
     assert len(a) == len(b)
     for pa, pb in zip(a, b):
@@ -118,7 +122,7 @@ def test_writer_round_trip_of_the_original(base, tmp_path):
         assert (pa.shape.texture is None) == (pb.shape.texture is None)
         if pa.shape.texture is not None:
             assert pa.shape.texture.kind == pb.shape.texture.kind
-    assert sdf.aruco_markers(base) == sdf.aruco_markers(copy)
+    assert aruco_markers(base) == aruco_markers(copy)
 
 
 # ---------------------------------------------------------------------------- markers
@@ -129,7 +133,7 @@ def test_markers_on_inner_wall_faces_of_their_rooms(worlds):
         walls = walls_of(world)
         circles = circles_of(world)
         rooms = {m["id"]: m["room"] for m in meta["markers"]}
-        for marker in sdf.aruco_markers(world):
+        for marker in aruco_markers(world):
             room = interior(meta, rooms[marker.id])
             pos, n = np.array(marker.position), np.array(marker.normal)
             up = np.array(marker.up)
@@ -160,7 +164,7 @@ def test_markers_on_inner_wall_faces_of_their_rooms(worlds):
                     for c in circles.values():
                         assert math.dist(q, c.centre) > c.radius
         # the markers do not overlap one another
-        ms = sdf.aruco_markers(world)
+        ms = aruco_markers(world)
         for i, a in enumerate(ms):
             for b in ms[i + 1:]:
                 assert math.dist(a.position, b.position) > 0.3
@@ -192,7 +196,7 @@ def test_cylinders_moved_at_most_half_a_metre_and_passable(worlds, base, cfg):
             assert shift <= MAX_SHIFT + EPS
             moved += shift > 0.01
             for _, poly in walls:
-                assert g.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
+                assert geometry2d.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
             for other, o in after.items():
                 if other != name:
                     assert math.dist(c.centre, o.centre) - c.radius - o.radius >= 0.82 - EPS
@@ -205,13 +209,13 @@ def test_cylinders_moved_at_most_half_a_metre_and_passable(worlds, base, cfg):
 
 
 def test_same_seed_same_world_other_seed_other_world(cfg):
-    a = g.world_to_sdf(g.generate_world(7, cfg).world)
-    b = g.world_to_sdf(g.generate_world(7, cfg).world)
-    c = g.world_to_sdf(g.generate_world(8, cfg).world)
+    a = sdf_writer.world_to_sdf(g.generate_world(7, cfg).world)
+    b = sdf_writer.world_to_sdf(g.generate_world(7, cfg).world)
+    c = sdf_writer.world_to_sdf(g.generate_world(8, cfg).world)
     assert a == b and a != c
-    ta = g.world_to_sdf(g.trap_world(3, cfg).world)
-    assert ta == g.world_to_sdf(g.trap_world(3, cfg).world)
-    assert ta != g.world_to_sdf(g.trap_world(4, cfg).world)
+    ta = sdf_writer.world_to_sdf(g.trap_world(3, cfg).world)
+    assert ta == sdf_writer.world_to_sdf(g.trap_world(3, cfg).world)
+    assert ta != sdf_writer.world_to_sdf(g.trap_world(4, cfg).world)
 
 
 # ------------------------------------------------------------------------------ traps
@@ -226,7 +230,7 @@ def test_trap_world_geometry(traps, base, cfg):
         assert [m.name for m in world.models][:len(base.models)] == [m.name for m in base.models]
         assert all(world.model(m.name).pose == m.pose for m in base.models)
         assert trap["marker_id"] == 26 and trap["marker_room"] == "room2"
-        fps = {fp.model: g.ccw(np.array(fp.points)) for fp in sdf.footprints_2d(world)
+        fps = {fp.model: geometry2d.ccw(np.array(fp.points)) for fp in footprints_2d(world)
                if fp.model in boxes}
         others = [(m, p) for m, p in walls_of(world) if m not in boxes]
         start, end = np.array(trap["leg_start"]), np.array(trap["leg_end"])
@@ -239,7 +243,7 @@ def test_trap_world_geometry(traps, base, cfg):
             for s in np.arange(0.02, limit, 0.02):
                 q = pocket + s * np.asarray(direction)
                 for name, poly in fps.items():
-                    if g.inside(poly, q):
+                    if geometry2d.inside(poly, q):
                         return name, s
             return None, None
 
@@ -253,16 +257,16 @@ def test_trap_world_geometry(traps, base, cfg):
         # across the leg: the leg's line passes through the back box
         s = np.linspace(0.0, 1.0, 2000)[:, None]
         line = start + s * (end - start)
-        assert any(g.inside(fps["trap_back"], q) for q in line)
+        assert any(geometry2d.inside(fps["trap_back"], q) for q in line)
         # clear of walls, cylinders, spawn and arrival points, and of the robot's start
         for name, poly in fps.items():
             for _, wall in others:
-                assert g.polygon_distance(poly, wall) >= 0.82 - EPS
+                assert geometry2d.polygon_distance(poly, wall) >= 0.82 - EPS
             for c in circles_of(world).values():
-                assert g.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
+                assert geometry2d.point_polygon_distance(poly, c.centre) - c.radius >= 0.82 - EPS
             for p in [cfg.spawn, trap["leg_start"]] + list(cfg.arrivals.values()):
-                assert g.point_polygon_distance(poly, p) >= 0.81 - EPS
-            fp = [f for f in sdf.footprints_2d(world) if f.model == name][0]
+                assert geometry2d.point_polygon_distance(poly, p) >= 0.81 - EPS
+            fp = [f for f in footprints_2d(world) if f.model == name][0]
             assert fp.zmin == pytest.approx(0.0) and fp.zmax == pytest.approx(1.0)
 
 
@@ -271,28 +275,28 @@ def test_trap_world_geometry(traps, base, cfg):
 
 def test_bad_configuration_is_one_line_naming_the_parameter():
     goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
-    with pytest.raises(g.ParamError, match=r"generator\.cylinder_shift=-1.*>= 0"):
-        g.config_from_dict({"cylinder_shift": -1}, goals=goals)
-    with pytest.raises(g.ParamError, match=r"generator\.marker_z.*low <= high"):
-        g.config_from_dict({"marker_z": [0.5, 0.1]}, goals=goals)
-    with pytest.raises(g.ParamError, match=r"generator\.trap\.leg_end='room9'"):
-        g.config_from_dict({"trap": {"leg_end": "room9"}}, goals=goals)
-    with pytest.raises(g.ParamError, match=r"generator\.rooms\.room1"):
-        g.config_from_dict({"rooms": {"room1": [1, 0, 0, 1]}}, goals=goals)
-    with pytest.raises(g.GeneratorError, match="room4 .*no arrival point"):
-        g.config_from_dict({"rooms": {"room4": [0, 1, 0, 1]},
+    with pytest.raises(params.ParamError, match=r"generator\.cylinder_shift=-1.*>= 0"):
+        config.config_from_dict({"cylinder_shift": -1}, goals=goals)
+    with pytest.raises(params.ParamError, match=r"generator\.marker_z.*low <= high"):
+        config.config_from_dict({"marker_z": [0.5, 0.1]}, goals=goals)
+    with pytest.raises(params.ParamError, match=r"generator\.trap\.leg_end='room9'"):
+        config.config_from_dict({"trap": {"leg_end": "room9"}}, goals=goals)
+    with pytest.raises(params.ParamError, match=r"generator\.rooms\.room1"):
+        config.config_from_dict({"rooms": {"room1": [1, 0, 0, 1]}}, goals=goals)
+    with pytest.raises(config.GeneratorError, match="room4 .*no arrival point"):
+        config.config_from_dict({"rooms": {"room4": [0, 1, 0, 1]},
                             "trap": {"leg_end": "room4", "marker_room": "room4"}}, goals=goals)
 
 
 def test_impossible_requests_are_one_line_errors(cfg):
     from dataclasses import replace
     tight = replace(cfg, passage_margin=5.0)      # no cylinder can keep 5.6 m from walls
-    with pytest.raises(g.GeneratorError, match="cylinder_1: no place within"):
+    with pytest.raises(config.GeneratorError, match="cylinder_1: no place within"):
         g.generate_world(0, replace(tight, max_tries=50))
     far = replace(cfg, face_snap=0.01, rooms=dict(cfg.rooms, room1=(5.5, 10.0, -10.0, 0.0)))
-    with pytest.raises(g.GeneratorError, match="room room1: no wall face .* west side"):
+    with pytest.raises(config.GeneratorError, match="room room1: no wall face .* west side"):
         g.generate_world(0, far)
-    with pytest.raises(sdf.WorldError, match="no such world file"):
+    with pytest.raises(WorldError, match="no such world file"):
         g.generate_world(0, cfg, base="/nonexistent.world")
 
 
@@ -346,7 +350,7 @@ def test_marker_rooms_of_a_world(tmp_path):
 
 
 def test_trap_variants_cover_every_leg_both_shapes_and_the_doors(cfg):
-    variants = g.trap_variants(cfg)
+    variants = config.trap_variants(cfg)
     legs = {v.leg.name for v in variants}
     assert {"base_room1", "room1_room2", "room2_room3", "room3_base"} <= legs
     assert {v.shape for v in variants} == {"U", "L"}
@@ -357,7 +361,7 @@ def test_trap_variants_cover_every_leg_both_shapes_and_the_doors(cfg):
 
 @pytest.mark.parametrize("index", range(12))
 def test_every_trap_variant_is_placed_open_toward_the_robot_with_a_way_round(cfg, base, index):
-    variants = g.trap_variants(cfg)
+    variants = config.trap_variants(cfg)
     if index >= len(variants):
         pytest.skip("fewer variants configured")
     v = variants[index]
@@ -378,24 +382,24 @@ def test_every_trap_variant_is_placed_open_toward_the_robot_with_a_way_round(cfg
         door = np.array(v.leg.door)
         assert float(np.linalg.norm(door - back)) <= 2.0 + trap["thickness"] + 1.0
     # the passage: every box at least 2 robot radii + margin from every wall and cylinder
-    scene = g.analyse(base, cfg)
-    placement = g.TrapPlacement(back, d, np.array(trap["left"]), trap["inner_width"],
-                                trap["depth"], trap["thickness"], trap["height"],
-                                tuple(start), tuple(trap["leg_end"]), trap["shape"],
-                                trap["side"] or 1)
-    assert g.trap_problems(placement, scene, scene.cylinders, cfg) == []
+    found = scene.analyse(base, cfg)
+    placed = placement.TrapPlacement(back, d, np.array(trap["left"]), trap["inner_width"],
+                                     trap["depth"], trap["thickness"], trap["height"],
+                                     tuple(start), tuple(trap["leg_end"]), trap["shape"],
+                                     trap["side"] or 1)
+    assert placement.trap_problems(placed, found, found.cylinders, cfg) == []
     # the run searches the marker of the room the leg leads the mission to
-    assert scene.marker_room[trap["marker_id"]] == v.leg.marker_room
+    assert found.marker_room[trap["marker_id"]] == v.leg.marker_room
 
 
 def test_bad_trap_legs_are_one_line_errors():
     goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
-    with pytest.raises(g.ParamError, match=r"generator\.trap\.legs\[0\]\.end='attic'"):
-        g.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "attic",
+    with pytest.raises(params.ParamError, match=r"generator\.trap\.legs\[0\]\.end='attic'"):
+        config.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "attic",
                                                "marker_room": "room1"}]}}, goals=goals)
-    with pytest.raises(g.ParamError, match=r"generator\.trap\.shapes"):
-        g.config_from_dict({"trap": {"shapes": ["O"]}}, goals=goals)
-    with pytest.raises(g.ParamError, match=r"unknown key\(s\) colour"):
-        g.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "base",
+    with pytest.raises(params.ParamError, match=r"generator\.trap\.shapes"):
+        config.config_from_dict({"trap": {"shapes": ["O"]}}, goals=goals)
+    with pytest.raises(params.ParamError, match=r"unknown key\(s\) colour"):
+        config.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "base",
                                                "marker_room": "room1", "colour": 1}]}},
                            goals=goals)

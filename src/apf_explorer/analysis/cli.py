@@ -79,9 +79,10 @@ def load_world_shapes(world):
     if not world or world.lower() == "none":
         return (), (), "no world drawn under the path", None
     from apf_explorer.analysis.map_scores import TrueWorld
-    from apf_explorer.sim import sdf
-    loaded = sdf.load_world(world)           # WorldError is a one-line UserError
-    return (sdf.footprints_2d(loaded), sdf.aruco_markers(loaded), "world: %s" % world,
+    from apf_explorer.worlds.derived import aruco_markers, footprints_2d
+    from apf_explorer.worlds.sdf_reader import load_world
+    loaded = load_world(world)           # WorldError is a one-line UserError
+    return (footprints_2d(loaded), aruco_markers(loaded), "world: %s" % world,
             TrueWorld(loaded))
 
 

@@ -6,7 +6,8 @@ the output path, writes one PNG and returns its path. No pyplot: every figure is
 no global state is shared between calls.
 
 - :func:`path_figure` - Fig. 17, the path by odometry and by ground truth over the world
-  (obstacles from the SDF via :func:`apf_explorer.sim.sdf.footprints_2d`, ArUco markers);
+  (obstacles from the SDF via :func:`apf_explorer.worlds.derived.footprints_2d`, ArUco
+  markers);
 - :func:`xy_error_figure` - Fig. 18, odometry error in x and y over time;
 - :func:`error_norm_figure` - Fig. 8, norm of the position error (several runs on one
   plot: imu versus passive odometry);
@@ -16,10 +17,10 @@ no global state is shared between calls.
 - :func:`wheel_commands_figure` - Fig. 21, the commanded wheel speeds (eqs. 44-45);
 - :func:`map_figure` - Fig. 16, the saved occupancy grid.
 """
-import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
+import numpy as np
 
 DPI = 110
 WIDE = (8.0, 4.5)            # [in] time plots
@@ -76,7 +77,8 @@ def _save(fig, path):
 
 
 def draw_world(ax, footprints, markers=()):
-    """Obstacles (sdf.Footprint) in grey and ArUco markers (sdf.ArucoMarker) with ids."""
+    """Obstacles (worlds.derived.Footprint) in grey and ArUco markers
+    (worlds.derived.ArucoMarker) with ids."""
     for fp in footprints:
         if fp.kind == "circle":
             ax.add_patch(Circle(fp.centre, fp.radius, facecolor="0.75", edgecolor="0.35",

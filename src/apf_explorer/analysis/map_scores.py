@@ -19,7 +19,7 @@ wall at all scored 97 %. These scores look at the walls instead:
   distances to the true surface [m].
 
 The true surfaces are the world's footprints at the lidar's height
-(:func:`apf_explorer.sim.sdf.footprints_2d`, the upright boxes and cylinders the planar
+(:func:`apf_explorer.worlds.derived.footprints_2d`, the upright boxes and cylinders the planar
 lidar meets), in the map frame (= world frame: the robot spawns at the origin). A cell's
 distance to the surface is exact: to the nearest edge or circle outside the obstacles,
 the depth below the surface inside one (0.1 m into a wall is 0.1 m off).
@@ -122,10 +122,11 @@ class TrueWorld:
     rasters, the planar ray caster for what the lidar sees."""
 
     def __init__(self, world, height=LIDAR_HEIGHT):
-        from apf_explorer.sim import raycast2d, sdf
+        from apf_explorer.sim import raycast2d
+        from apf_explorer.worlds.derived import footprints_2d
         self.world = world
         self.height = float(height)
-        self.footprints = [fp for fp in sdf.footprints_2d(world)
+        self.footprints = [fp for fp in footprints_2d(world)
                            if fp.zmin <= self.height <= fp.zmax]
         self._raycaster = raycast2d.PlanarRaycaster(world) if raycast2d.supports(world) \
             else None
@@ -133,10 +134,10 @@ class TrueWorld:
     @classmethod
     def from_sdf(cls, path, height=LIDAR_HEIGHT):
         """UserError (one line) for a missing or unreadable world."""
-        from apf_explorer.sim import sdf
+        from apf_explorer.worlds.sdf_reader import load_world
         if not os.path.isfile(path):
             raise UserError("world %s: no such file" % path)
-        return cls(sdf.load_world(path), height)
+        return cls(load_world(path), height)
 
     def raster(self, origin_x, origin_y, resolution, width, height):
         """bool (height x width): cells whose centre is inside an obstacle."""

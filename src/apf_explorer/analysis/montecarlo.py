@@ -93,8 +93,8 @@ def bench_config_from_dict(section):
 
 
 def load_bench_config(path):
-    from apf_explorer.worlds.generator import _read_yaml
-    doc = _read_yaml(path, "configuration")
+    from apf_explorer.worlds.config import read_yaml
+    doc = read_yaml(path, "configuration")
     try:
         return bench_config_from_dict(doc.get("bench"))
     except ParamError as err:
@@ -112,13 +112,13 @@ class RunSpec:
     world_seed: int
     noise_seed: int
     marker_id: Optional[int]     # None for trap runs: the trap room's marker
-    variant: Optional[int] = None   # trap runs: index into generator.trap_variants
+    variant: Optional[int] = None   # trap runs: index into worlds.config.trap_variants
 
 
 def plan_runs(n, traps, seed, ids, cfg=BenchConfig(), variants=0, variant=None):
     """The runs of one benchmark: ``n`` random worlds (ids drawn among ``ids``, the absent
     id with probability ``absent_probability``), then ``traps`` trap worlds, cycling
-    through the ``variants`` trap variants (generator.trap_variants: every leg, mid-leg
+    through the ``variants`` trap variants (worlds.config.trap_variants: every leg, mid-leg
     and at a door, U and L) from a random one, so that a run of ``variants`` traps or
     more meets each; 0 variants: the configured default U; ``variant`` (an index): every
     trap run of that variant."""
@@ -481,10 +481,12 @@ def parse_args(argv):
 
 def main(argv=None):
     """bench/montecarlo: see the module docstring; returns the exit status."""
-    from apf_explorer.worlds import generator
+    from apf_explorer.worlds.config import load_config, trap_variants
+    from apf_explorer.worlds.scene import analyse
+    from apf_explorer.worlds.sdf_reader import load_world
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    gen_cfg = generator.load_config(args.config)
-    variants = generator.trap_variants(gen_cfg)
+    gen_cfg = load_config(args.config)
+    variants = trap_variants(gen_cfg)
     if args.list_variants:
         for i, v in enumerate(variants):
             print("%2d %s" % (i, v.name))
@@ -493,8 +495,7 @@ def main(argv=None):
         raise UserError("--variant %d: expected 0..%d (--list-variants)"
                         % (args.variant, len(variants) - 1))
     cfg = load_bench_config(args.config)
-    base = generator.analyse(generator.sdf.load_world(gen_cfg.path(gen_cfg.base_world)),
-                             gen_cfg)
+    base = analyse(load_world(gen_cfg.path(gen_cfg.base_world)), gen_cfg)
     ids = [m.id for m in base.markers]
     runs = plan_runs(args.n, args.trap, args.seed, ids, cfg, len(variants), args.variant)
     out_dir = os.path.abspath(args.out or os.path.join(

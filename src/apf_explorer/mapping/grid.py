@@ -25,7 +25,7 @@ The grid grows (as gmapping's map does) when a beam reaches beyond it, in whole 
 up to ``max_size`` metres a side; whatever lies beyond that is clipped.
 
 The second half of the module compares a map with the true geometry of a world
-(``apf_explorer.sim.sdf.footprints_2d``): :func:`rasterize_footprints` and
+(``apf_explorer.worlds.derived.footprints_2d``): :func:`rasterize_footprints` and
 :func:`compare_with_truth`, used by ``bench/map_accuracy`` and the tests.
 
 Per cell the grid also sums the hit points and the directions of the beams that ended
@@ -288,7 +288,7 @@ def rasterize_footprints(footprints, origin_x, origin_y, resolution, width, heig
                          zmin=None, zmax=None):
     """bool (height x width): cells whose centre lies inside an obstacle footprint.
 
-    footprints: ``apf_explorer.sim.sdf.Footprint`` objects (convex polygons and circles),
+    footprints: ``apf_explorer.worlds.derived.Footprint`` objects (convex polygons and circles),
     in the map frame. With ``zmin``/``zmax`` [m] only obstacles that overlap that height
     band count (a planar lidar at height z sees the ones with zmin <= z <= zmax).
     """

@@ -27,11 +27,11 @@ import struct
 import threading
 import time
 
-import rospy
-from rospy.rostime import _set_rostime
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
+import rospy
+from rospy.rostime import _set_rostime
 from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, LaserScan
 from std_msgs.msg import ColorRGBA, Float32MultiArray, Float64, Header, String, UInt32
 from std_srvs.srv import Empty, EmptyResponse
@@ -39,7 +39,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
-from apf_explorer.sim import sdf
 from apf_explorer.faults.schedule import Schedule, ScheduleError
 from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.command import CommandTimeout
@@ -47,6 +46,8 @@ from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.sensors import quat_to_matrix
 from apf_explorer.simrate import request_rates, synchronous_publisher
+from apf_explorer.viz.world_markers import marker_primitives
+from apf_explorer.worlds.sdf_reader import load_world
 
 
 # the clock topics, by the name of their rate parameter (without "_rate")
@@ -148,7 +149,7 @@ class SimNode:
         if not os.path.isfile(self.xacro_path):
             raise UserError("%s: no such robot description (parameter robot_xacro)" % self.xacro_path)
 
-        world = sdf.load_world(self.world_path)
+        world = load_world(self.world_path)
         # PyBullet prints a banner to stderr when imported: only once the input is known good
         from apf_explorer.sim.engine import Simulation
         from apf_explorer.sim.robot import render_xacro
@@ -297,7 +298,7 @@ class SimNode:
 
     def _world_markers(self):
         out = MarkerArray()
-        for i, prim in enumerate(sdf.marker_primitives(self.world)):
+        for i, prim in enumerate(marker_primitives(self.world)):
             m = Marker()
             m.header.frame_id = self.world_frame
             m.ns = prim.get("ns", "world")

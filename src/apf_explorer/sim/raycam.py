@@ -67,8 +67,8 @@ import cv2
 import numpy as np
 
 from apf_explorer import ckernel
-from apf_explorer.sim import textures
 from apf_explorer.sim.world import FACES, GROUND_THICKNESS, MARGIN_UV
+from apf_explorer.worlds import textures
 
 # ---- PyBullet's TinyRenderer (bullet3 examples/TinyRenderer, PyBullet 3.2.7) as this
 # package calls it: getCameraImage without light arguments, no shadows
@@ -219,7 +219,7 @@ class RayCamera:
     """Renders a level camera's image of a world of upright boxes and cylinders, by
     casting one planar ray per image column.
 
-    world: sdf.World (``unsupported(world)`` must be None); camera: sensors.CameraModel;
+    world: model.World (``unsupported(world)`` must be None); camera: sensors.CameraModel;
     principal_point: (cx, cy) [px] to render for, default the camera's (the published
     camera_info). PyBullet's TinyRenderer samples pixel (c, r) at (c - w/2, r - (h/2 - 1))
     from the image centre: pass ``pybullet_principal_point(camera)`` to reproduce it.

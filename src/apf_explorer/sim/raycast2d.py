@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from apf_explorer import ckernel
-from apf_explorer.sim import sdf
+from apf_explorer.worlds.derived import footprints_2d
 
 KERNEL_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "raycast2d_kernel.c")
 
@@ -56,7 +56,7 @@ class PlanarRaycaster:
     """
 
     def __init__(self, world, use_kernel=True):
-        self.footprints = sdf.footprints_2d(world)
+        self.footprints = footprints_2d(world)
         self._cache = {}
         self._kernel = _cast_kernel() if use_kernel else None
 

@@ -78,10 +78,10 @@ class PyBulletCamera:
 
 
 def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, far, shm_name):
-    from apf_explorer.sim import sdf
+    from apf_explorer.worlds.sdf_reader import load_world
     from apf_explorer.sim.sensors import CameraModel
     cam = CameraModel(width, height, hfov, near, far)
-    world = sdf.load_world(world_path)
+    world = load_world(world_path)
     client = None
     if kind == "raycast":                  # numpy: no PyBullet client in this process
         from apf_explorer.sim.raycam import RayCamera

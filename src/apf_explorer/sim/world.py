@@ -1,4 +1,4 @@
-"""Build a loaded SDF :class:`~apf_explorer.sim.sdf.World` into a PyBullet client.
+"""Build a loaded SDF :class:`~apf_explorer.worlds.model.World` into a PyBullet client.
 
 rospy-free. Every model becomes static (mass 0) PyBullet bodies: a link's <visual> and
 <collision> with the same geometry and pose share one body, any other shape gets its own.
@@ -34,8 +34,9 @@ import numpy as np
 import pybullet
 
 from apf_explorer.errors import UserError
-from apf_explorer.sim import textures
-from apf_explorer.sim.sdf import World, quaternion_from_matrix, rotation_between
+from apf_explorer.transforms import quaternion_from_matrix
+from apf_explorer.worlds import textures
+from apf_explorer.worlds.model import World, rotation_between
 
 GROUND_THICKNESS = 0.1   # [m] of the box that stands in for a plane, below the plane
 CACHE_VERSION = 1        # bump when a generated mesh or image changes meaning

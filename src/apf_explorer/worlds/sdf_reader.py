@@ -1,51 +1,32 @@
-"""Loader for the static subset of SDF (Gazebo .world files) that the simulator builds.
+"""Reader of the static subset of SDF (Gazebo .world files) that the simulator builds.
 
-Free of rospy and pybullet: :func:`load_world` reads a world file into plain dataclasses
-(:class:`World` -> :class:`Model` -> :class:`Link` -> :class:`Shape`), and the helpers
-below derive what other parts need from them:
-
-- :meth:`World.placed_shapes`: every shape with its world-frame pose, composed as
-  model pose * link pose * collision/visual pose (SDF 1.6 semantics, roll-pitch-yaw as
-  extrinsic x-y-z rotations, i.e. R = Rz(yaw) Ry(pitch) Rx(roll));
-- :func:`aruco_markers`: where each ArUco marker is, which way it faces, which way is up;
-- :func:`footprints_2d`: 2-D obstacle outlines with their height range (map accuracy, plots);
-- :func:`marker_primitives`: rospy-free descriptions of rviz markers for the visuals.
-
-The supported subset, the ignored elements and the marker convention are documented in
-worlds/README.md. Anything outside the subset that could change geometry is refused:
-every problem in the input raises :class:`WorldError`, a one-line
+Free of rospy and pybullet: :func:`load_world` reads a world file into the dataclasses of
+:mod:`apf_explorer.worlds.model`. Anything outside the subset (worlds/README.md) that
+could change geometry is refused: every problem in the input raises
+:class:`~apf_explorer.worlds.model.WorldError`, a one-line
 ``<file>:<line>: <element>: <reason>`` message, never a traceback.
 
-Command line: ``python -m apf_explorer.sim.sdf FILE`` prints a one-line summary, or the
-one-line error and exits with status 2.
+Command line: ``python -m apf_explorer.worlds.sdf_reader FILE`` prints a one-line
+summary, or the one-line error and exits with status 2.
 """
 import argparse
 import math
 import os
-import re
 from collections import Counter
-from dataclasses import dataclass, replace
-from typing import List, Optional, Tuple
+from dataclasses import replace
 from xml.parsers import expat
 
 import numpy as np
 
-from apf_explorer.errors import UserError, run_main
-from apf_explorer.sim import textures
-from apf_explorer.transforms import quaternion_from_matrix  # noqa: F401 (re-exported)
-
-SUPPORTED_VERSIONS = ("1.4", "1.5", "1.6", "1.7")
-APF_PREFIX = "apf"                  # namespace prefix of this package's custom elements
-ARUCO_ELEMENT = APF_PREFIX + ":aruco"
-MARKER_MODEL_PREFIX = "aruco_"      # a model named aruco_<id> is an ArUco marker
-MARKER_MODEL = re.compile(r"aruco_([0-9]+)\Z")
-DEFAULT_MARKER_SIZE = 0.09          # [m] printed marker side, black border included
-DEFAULT_DICTIONARY = "DICT_ARUCO_ORIGINAL"
-WALL_TEXTURE_SCRIPT = "apf/WallTexture"  # <material><script><name> of the generated texture
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tga", ".bmp")
-DEFAULT_GRAVITY = (0.0, 0.0, -9.8)  # [m/s^2]
-DEFAULT_RGBA = (0.7, 0.7, 0.7, 1.0)  # colour of a visual without <ambient>/<diffuse>
-ZERO_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+from apf_explorer.errors import run_main
+from apf_explorer.worlds import textures
+from apf_explorer.worlds.derived import aruco_markers
+from apf_explorer.worlds.model import (APF_PREFIX, ARUCO_ELEMENT, ArucoSpec,
+                                       DEFAULT_DICTIONARY, DEFAULT_GRAVITY, DEFAULT_RGBA,
+                                       IMAGE_EXTENSIONS, Link, MARKER_MODEL,
+                                       MARKER_MODEL_PREFIX, Model, SUPPORTED_VERSIONS,
+                                       Shape, TextureSpec, WALL_TEXTURE_SCRIPT, World,
+                                       WorldError, ZERO_POSE)
 
 # Children accepted and ignored, per parent element: they do not change geometry.
 IGNORED = {
@@ -65,188 +46,6 @@ IGNORED = {
                      "environment_map", "ambient_occlusion_map", "emissive_map",
                      "light_map"},
 }
-
-
-class WorldError(UserError):
-    """A world file the loader refuses: ``<file>:<line>: <element>: <reason>``.
-
-    Attributes file, line, element and reason hold the parts; line and element are None
-    when the file itself is the problem (``<file>: no such world file``).
-    """
-
-    def __init__(self, file, line, element, reason):
-        self.file, self.line, self.element, self.reason = file, line, element, reason
-        if line is None:
-            message = "%s: %s" % (file, reason)
-        else:
-            message = "%s:%d: %s: %s" % (file, line, element, reason)
-        super().__init__(message)
-
-
-# ----------------------------------------------------------------------------- data
-
-
-@dataclass(frozen=True)
-class ArucoSpec:
-    """An ArUco marker: ``id`` of OpenCV dictionary ``dictionary``, printed ``size`` [m]."""
-    id: int
-    dictionary: str = DEFAULT_DICTIONARY
-    size: float = DEFAULT_MARKER_SIZE
-    line: int = 0
-
-
-@dataclass(frozen=True)
-class TextureSpec:
-    """What to paint on a shape, and how the image is laid on each face of a box.
-
-    kind 'wall': the generated wall texture, mapping 'tile' (repeats every ``tile_size``
-    metres, anchored in the world frame so collinear walls continue seamlessly); kind
-    'file': the image at ``path``, mapping 'stretch' (the whole image on every face, upright);
-    kind 'aruco': the plate of ``aruco``, mapping 'front' (the whole image on the local +x
-    face seen from the front, the other faces white).
-    """
-    kind: str
-    mapping: str
-    path: Optional[str] = None
-    tile_size: Optional[float] = None
-    aruco: Optional[ArucoSpec] = None
-
-
-Pose = Tuple[float, float, float, float, float, float]  # x y z [m], roll pitch yaw [rad]
-
-
-@dataclass(frozen=True)
-class Shape:
-    """One <collision> (collision=True) or <visual> (visual=True) of a link.
-
-    kind 'box' (size = x y z), 'cylinder' (radius, length along local z), 'sphere'
-    (radius) or 'plane' (normal, size = x y); pose in the link frame; rgba in 0..1.
-    """
-    name: str
-    kind: str
-    pose: Pose
-    collision: bool
-    visual: bool
-    size: Optional[Tuple[float, ...]] = None
-    radius: Optional[float] = None
-    length: Optional[float] = None
-    normal: Optional[Tuple[float, float, float]] = None
-    rgba: Tuple[float, float, float, float] = DEFAULT_RGBA
-    texture: Optional[TextureSpec] = None
-    line: int = 0
-
-
-@dataclass(frozen=True)
-class Link:
-    """A <link>: its pose in the model frame and its shapes."""
-    name: str
-    pose: Pose
-    shapes: List[Shape]
-    line: int = 0
-
-
-@dataclass(frozen=True)
-class PlacedShape:
-    """A shape with its world-frame pose: ``matrix`` is the 4x4 world_T_shape."""
-    model: "Model"
-    link: Link
-    shape: Shape
-    matrix: np.ndarray
-
-    @property
-    def position(self):
-        """(x, y, z) [m] of the shape origin in the world frame."""
-        return tuple(float(v) for v in self.matrix[:3, 3])
-
-    @property
-    def rotation(self):
-        """3x3 rotation world_R_shape."""
-        return self.matrix[:3, :3]
-
-    @property
-    def quaternion(self):
-        """(x, y, z, w) orientation of the shape in the world frame."""
-        return quaternion_from_matrix(self.matrix[:3, :3])
-
-
-@dataclass(frozen=True)
-class Model:
-    """A static <model>; ``aruco`` is set for marker models (see worlds/README.md)."""
-    name: str
-    pose: Pose
-    static: bool
-    links: List[Link]
-    aruco: Optional[ArucoSpec] = None
-    line: int = 0
-
-    def placed_shapes(self):
-        """Yield a PlacedShape for every shape of every link."""
-        model_t = pose_matrix(self.pose)
-        for link in self.links:
-            link_t = model_t @ pose_matrix(link.pose)
-            for shape in link.shapes:
-                yield PlacedShape(self, link, shape, link_t @ pose_matrix(shape.pose))
-
-
-@dataclass(frozen=True)
-class World:
-    """A loaded world file: ``path`` as given, SDF ``version``, world ``name``."""
-    path: str
-    name: str
-    gravity: Tuple[float, float, float]
-    models: List[Model]
-    version: str = "1.6"
-
-    def placed_shapes(self):
-        """Yield a PlacedShape for every shape of every model."""
-        for model in self.models:
-            yield from model.placed_shapes()
-
-    def model(self, name):
-        """The model called ``name``; KeyError if there is none."""
-        for model in self.models:
-            if model.name == name:
-                return model
-        raise KeyError(name)
-
-
-# ------------------------------------------------------------------------ rotations
-
-
-def rotation_rpy(roll, pitch, yaw):
-    """3x3 rotation of SDF roll-pitch-yaw: Rz(yaw) @ Ry(pitch) @ Rx(roll)."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr]])
-
-
-def pose_matrix(pose):
-    """4x4 homogeneous transform of a 6-number pose (x y z roll pitch yaw)."""
-    matrix = np.eye(4)
-    matrix[:3, :3] = rotation_rpy(*pose[3:])
-    matrix[:3, 3] = pose[:3]
-    return matrix
-
-
-def rotation_between(a, b):
-    """3x3 rotation turning unit vector a onto unit vector b (the shortest such rotation)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    axis, cos = np.cross(a, b), float(np.dot(a, b))
-    if np.linalg.norm(axis) < 1e-12:
-        if cos > 0.0:
-            return np.eye(3)
-        other = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        axis = np.cross(a, other)
-        axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)   # half turn about axis
-    skew = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + skew + skew @ skew / (1.0 + cos)
-
-
-# -------------------------------------------------------------------------- parsing
 
 
 class _Node:
@@ -615,165 +414,6 @@ def load_world(path):
     return _Reader(path).world(_parse_xml(path))
 
 
-# ---------------------------------------------------------------------- derivations
-
-
-@dataclass(frozen=True)
-class ArucoMarker:
-    """Where a marker is: ``position`` is the centre of the printed face [m], ``normal``
-    the unit vector it faces, ``up`` the unit vector from its bottom to its top edge."""
-    id: int
-    dictionary: str
-    size: float
-    model: str
-    position: Tuple[float, float, float]
-    normal: Tuple[float, float, float]
-    up: Tuple[float, float, float]
-    quaternion: Tuple[float, float, float, float]
-
-
-def _vector(values):
-    return tuple(float(v) for v in values)
-
-
-def aruco_markers(world):
-    """The ArUco markers of ``world`` (models named aruco_<id>), in file order."""
-    markers = []
-    for placed in world.placed_shapes():
-        spec = placed.model.aruco
-        if spec is None or not placed.shape.visual:
-            continue
-        normal, up = placed.rotation[:, 0], placed.rotation[:, 2]
-        centre = placed.matrix[:3, 3] + normal * placed.shape.size[0] / 2.0
-        markers.append(ArucoMarker(spec.id, spec.dictionary, spec.size, placed.model.name,
-                                   _vector(centre), _vector(normal), _vector(up),
-                                   placed.quaternion))
-    return markers
-
-
-@dataclass(frozen=True)
-class Footprint:
-    """The outline of an obstacle on the ground plane and the heights it spans.
-
-    kind 'polygon': ``points`` are the convex outline, counter-clockwise (an upright box
-    gives its 4 corners); kind 'circle': ``centre`` and ``radius``. zmin, zmax in metres.
-    """
-    model: str
-    kind: str
-    points: Tuple[Tuple[float, float], ...]
-    centre: Tuple[float, float]
-    radius: float
-    zmin: float
-    zmax: float
-
-
-CIRCLE_SAMPLES = 32     # points per cap when a tilted cylinder is outlined as a polygon
-UPRIGHT_TOLERANCE = 1e-6
-
-
-def convex_hull(points):
-    """Counter-clockwise convex hull of 2-D points (Andrew's monotone chain)."""
-    pts = sorted(set((round(float(x), 9), round(float(y), 9)) for x, y in points))
-    if len(pts) <= 2:
-        return pts
-
-    def half(sequence):
-        chain = []
-        for p in sequence:
-            while len(chain) >= 2 and ((chain[-1][0] - chain[-2][0]) * (p[1] - chain[-2][1])
-                                       - (chain[-1][1] - chain[-2][1]) * (p[0] - chain[-2][0])
-                                       ) <= 1e-12:
-                chain.pop()
-            chain.append(p)
-        return chain[:-1]
-
-    return half(pts) + half(reversed(pts))
-
-
-def _polygon(model, corners):
-    hull = convex_hull(corners[:, :2])
-    centre = tuple(float(v) for v in np.mean(hull, axis=0))
-    return Footprint(model, "polygon", tuple(hull), centre, 0.0,
-                     float(corners[:, 2].min()), float(corners[:, 2].max()))
-
-
-def _footprint(placed):
-    shape, matrix, name = placed.shape, placed.matrix, placed.model.name
-    centre, rotation = matrix[:3, 3], matrix[:3, :3]
-    if shape.kind == "sphere":
-        return Footprint(name, "circle", (), _vector(centre[:2]), shape.radius,
-                         float(centre[2] - shape.radius), float(centre[2] + shape.radius))
-    if shape.kind == "box":
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        corners = centre + (signs * np.array(shape.size) / 2.0) @ rotation.T
-        return _polygon(name, corners)
-    axis = rotation[:, 2]                                  # cylinder
-    half = axis * shape.length / 2.0
-    if abs(abs(axis[2]) - 1.0) < UPRIGHT_TOLERANCE:
-        return Footprint(name, "circle", (), _vector(centre[:2]), shape.radius,
-                         float(centre[2] - abs(half[2])), float(centre[2] + abs(half[2])))
-    angles = np.linspace(0.0, 2.0 * math.pi, CIRCLE_SAMPLES, endpoint=False)
-    ring = (np.outer(np.cos(angles), rotation[:, 0]) + np.outer(np.sin(angles), rotation[:, 1])
-            ) * shape.radius
-    return _polygon(name, np.vstack([centre + half + ring, centre - half + ring]))
-
-
-def footprints_2d(world):
-    """Footprints of every collision shape that is not a plane (the ground), file order."""
-    return [_footprint(placed) for placed in world.placed_shapes()
-            if placed.shape.collision and placed.shape.kind != "plane"]
-
-
-MARKER_INK_RGBA = (0.0, 0.0, 0.0, 1.0)   # the printed marker drawn on its plate in rviz
-MARKER_INK_THICKNESS = 0.001             # [m]
-
-
-def _primitive(ns, kind, position, quaternion, scale, rgba, text=None):
-    return {"ns": ns, "kind": kind, "position": _vector(position),
-            "quaternion": tuple(quaternion), "scale": _vector(scale),
-            "rgba": tuple(rgba), "text": text}
-
-
-def _extent(shape):
-    """Bounding size (x, y, z) [m] of a box, cylinder or sphere in its own frame."""
-    if shape.kind == "box":
-        return shape.size
-    diameter = 2.0 * shape.radius
-    return (diameter, diameter, shape.length if shape.kind == "cylinder" else diameter)
-
-
-def marker_primitives(world):
-    """rviz-ready descriptions of the visuals (planes left out: the map is drawn there).
-
-    Each is a dict: ns (model name), id (unique int), kind ('cube', 'cylinder' or
-    'sphere'), position (x, y, z) [m], quaternion (x, y, z, w), scale (x, y, z) [m]: full
-    sizes as visualization_msgs/Marker wants them, rgba (0..1), text (None; for the plate
-    of an ArUco marker its id, e.g. '582', to show as a label). A marker's plate is
-    followed by a black square of its printed size on the plate's front face.
-    """
-    items = []
-    markers = {m.model: m for m in aruco_markers(world)}
-    for placed in world.placed_shapes():
-        shape, ns = placed.shape, placed.model.name
-        if not shape.visual or shape.kind == "plane":
-            continue
-        marker = markers.get(ns)
-        items.append(_primitive(ns, "cube" if shape.kind == "box" else shape.kind,
-                                placed.position, placed.quaternion, _extent(shape),
-                                shape.rgba, text=None if marker is None else str(marker.id)))
-        if marker is not None:
-            ink = np.array(marker.position) + np.array(marker.normal) * MARKER_INK_THICKNESS / 2
-            items.append(_primitive(ns, "cube", ink, marker.quaternion,
-                                    (MARKER_INK_THICKNESS, marker.size, marker.size),
-                                    MARKER_INK_RGBA))
-    for index, item in enumerate(items):
-        item["id"] = index
-    return items
-
-
-# ---------------------------------------------------------------------- command line
-
-
 def summary(world):
     """One line describing a loaded world."""
     shapes = Counter(p.shape.kind for p in world.placed_shapes())
@@ -786,7 +426,7 @@ def summary(world):
 
 def main(argv=None):
     """Check a world file: print its summary, or the one-line error (exit status 2)."""
-    parser = argparse.ArgumentParser(prog="python -m apf_explorer.sim.sdf",
+    parser = argparse.ArgumentParser(prog="python -m apf_explorer.worlds.sdf_reader",
                                      description="Check an SDF world file for the simulator.")
     parser.add_argument("file", help="the .world file")
     args = parser.parse_args(argv)
@@ -795,4 +435,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    run_main(main, "apf_explorer.sim.sdf")
+    run_main(main, "apf_explorer.worlds.sdf_reader")
