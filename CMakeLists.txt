@@ -9,7 +9,6 @@ catkin_package()
 catkin_install_python(PROGRAMS
   nodes/sim
   nodes/odometry
-  nodes/square_benchmark
   nodes/path_publisher
   nodes/mission_supervisor
   nodes/analyze_bag

@@ -11,6 +11,7 @@ setup(**generate_distutils_setup(
         'apf_explorer.navigation',
         'apf_explorer.mapping',
         'apf_explorer.analysis',
+        'apf_explorer.bench',
         'apf_explorer.testing',
         'apf_explorer.viz',
         'apf_explorer.faults',

@@ -13,6 +13,8 @@
        doc="YAML list of topics (with headers) the simulator waits for, e.g. [/odom]; [] = free running"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="simulator parameters file"/>
+  <arg name="sim_overlay" default=""
+       doc="optional YAML of simulator parameters loaded over sim_config (bench/square: the true wheel geometry); empty = none"/>
 
   <param name="/use_sim_time" value="true"/>
   <include file="$(find apf_explorer)/launch/robot_description.launch"/>
@@ -24,6 +26,7 @@
 
   <node pkg="apf_explorer" type="sim" name="sim" output="screen" required="true">
     <rosparam command="load" file="$(arg sim_config)"/>
+    <rosparam if="$(eval sim_overlay != '')" command="load" file="$(arg sim_overlay)"/>
     <rosparam command="load" file="$(find apf_explorer)/config/controllers.yaml"/>
     <param name="world" value="$(arg world)"/>
     <param name="gui" value="$(arg gui)"/>

@@ -217,7 +217,7 @@ NODE_CASES = [   # (executable, arguments, what the line names, exit status)
      "~rate=-1.0: expected > 0", 2),
     ("mission_supervisor", ["_record:=maybe"], "~record='maybe': expected true or false", 2),
     ("map_saver", ["--occ", "high"], "threshold_occupied (--occ): expected an integer, got 'high'", 1),
-    ("square_benchmark", ["--real-time-factor", "-1"], "--real-time-factor=-1.0: expected a number >= 0", 2),
+    ("bench/square", ["--real-time-factor", "-1"], "--real-time-factor=-1.0: expected a number >= 0", 2),
 ]
 
 
@@ -226,7 +226,9 @@ NODE_CASES = [   # (executable, arguments, what the line names, exit status)
 def test_bad_parameter_is_one_line_and_nonzero(ros_env, node, args, expected, status):
     name = "bad_%s_%d" % (node, os.getpid())
     ros_args = ["__name:=%s" % name] if args[0].startswith("_") else []
-    proc = subprocess.run(["rosrun", "apf_explorer", node] + args + ros_args, env=ros_env.env,
+    command = [os.path.join(PKG, node)] if node.startswith("bench/") else [
+        "rosrun", "apf_explorer", node]
+    proc = subprocess.run(command + args + ros_args, env=ros_env.env,
                           capture_output=True, text=True, timeout=120,
                           stdin=subprocess.DEVNULL)
     lines = [l for l in proc.stderr.splitlines() if l.strip()]

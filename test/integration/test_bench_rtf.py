@@ -11,7 +11,7 @@ import os
 import subprocess
 import sys
 
-from apf_explorer.analysis import perf
+from apf_explorer.bench import perf
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 WALL_LIMIT = 900.0          # [s] wall-clock timeout only

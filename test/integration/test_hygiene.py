@@ -325,8 +325,10 @@ def test_stop_ends_processes_that_left_their_process_group(tmp_path):
 # ------------------------------------------------------------ every entry point uses it
 def _apf_modules(text):
     """Files of the apf_explorer modules ``text`` imports (``from apf_explorer.a import b``
-    counts a and a.b)."""
+    counts a and a.b; a bench/<name> script's ``run("<name>")`` counts bench.<name>, the
+    module apf_explorer.bench.entry imports for it)."""
     names = re.findall(r"import\s+apf_explorer\.([\w.]+)", text)
+    names += ["bench." + n for n in re.findall(r"""^run\(["'](\w+)["']\)""", text, re.M)]
     for package, imported in re.findall(r"from\s+apf_explorer((?:\.\w+)*)\s+import\s+([\w, ]+)",
                                         text):
         package = package.lstrip(".")
@@ -346,8 +348,8 @@ def _read(path):
 
 def _imported_texts(path):
     """The text of ``path`` and of every apf_explorer module it imports, directly or
-    through the modules it imports (e.g. bench/montecarlo -> analysis.montecarlo ->
-    analysis.runner, which holds the RosEnv)."""
+    through the modules it imports (e.g. bench/montecarlo -> bench.montecarlo ->
+    bench.runner, which holds the RosEnv)."""
     texts, seen, todo = [], set(), [path]
     while todo:
         current = os.path.abspath(todo.pop())
@@ -361,13 +363,12 @@ def _imported_texts(path):
 
 
 def test_every_entry_point_starts_ros_through_rosenv():
-    """bench/*, the demo, square_benchmark and the test fixture start ROS through RosEnv
+    """bench/*, the demo and the test fixture start ROS through RosEnv
     (itself or through the apf_explorer modules they import, at any depth); no other
     code starts a roscore or picks a master URI."""
     entry_points = [p for p in glob.glob(os.path.join(PKG, "bench", "*"))
                     if os.path.isfile(p) and os.access(p, os.X_OK)]
     entry_points += [os.path.join(PKG, "src", "apf_explorer", "demo.py"),
-                     os.path.join(PKG, "src", "apf_explorer", "odometry", "square_benchmark.py"),
                      os.path.join(PKG, "test", "integration", "conftest.py")]
     for path in entry_points:
         texts = _imported_texts(path)

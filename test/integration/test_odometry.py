@@ -13,7 +13,7 @@ import tf2_ros
 from nav_msgs.msg import Odometry
 
 from apf_explorer.odometry.square import CCW
-from apf_explorer.odometry.square_benchmark import SquareDriver, pose2d
+from apf_explorer.bench.square import SquareDriver, pose2d
 from apf_explorer.testing.probe import TopicLog, rate_of, wait_sim, wait_until
 from test_sim import start_sim
 

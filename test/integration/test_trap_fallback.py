@@ -9,7 +9,7 @@ fallback plans on -, navigation, supervisor), headless, as fast as possible.
 Behaviour asserted: the robot meets the U (a local minimum near it, answered with a
 path on the map: 'global' in the result's minima), gets past it within 60 s of simulated
 time of meeting it (issue 14's bound, scored by the Monte-Carlo benchmark's own
-apf_explorer.analysis.montecarlo.trap_timing on the ground truth), finds 582 in room 1,
+apf_explorer.bench.montecarlo.trap_timing on the ground truth), finds 582 in room 1,
 comes back to the base, no contact. Wall-clock figures are only timeouts.
 """
 import json
@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from std_msgs.msg import UInt32
 
-from apf_explorer.analysis import montecarlo as mc
+from apf_explorer.bench import montecarlo as mc
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
 from apf_explorer.worlds.config import load_config, trap_variants

@@ -295,10 +295,10 @@ def test_quaternion_from_matrix_and_compose():
     assert np.allclose(orient, q)
 
 
-# -- benchmark geometry and bookkeeping (apf_explorer.vision.range_bench) ------------------
+# -- benchmark geometry and bookkeeping (apf_explorer.bench.aruco_range) ------------------
 
 def test_bench_view_pose_and_ranges():
-    from apf_explorer.vision import range_bench as R
+    from apf_explorer.bench import aruco_range as R
     # marker 582 faces +y: head-on from 1.5 m the robot stands 1.7 m away, facing -y
     x, y, yaw = R.view_pose((7.5, -9.9, 0.2), (0.0, 1.0, 0.0), 1.5, 0.0)
     assert (x, y, yaw) == pytest.approx((7.5, -9.9 + 1.7, -math.pi / 2))

@@ -479,7 +479,7 @@ def test_generated_first_leg_trap_is_passed_on_the_map_without_contact(tmp_path,
     """The cramped first leg (the trap between the spawn and cylinder 1, its gaps
     0.9-1.2 m): the fallback's path keeps to the gaps the APF gets through, the APF
     follows it, the mission finds 582 in room 1 and comes home past the trap again."""
-    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.bench import montecarlo as mc
     from apf_explorer.worlds import generator as gen
     from apf_explorer.worlds.config import load_config, trap_variants
     cfg = load_config()
@@ -608,7 +608,7 @@ def test_trap_beside_a_door_met_twice_is_passed_within_a_minute():
     holds it (with detour_eta_0 for every detour: the same minimum met again and again,
     a random escape, 70.9 s in the simulator); the path from the minimum met twice is
     followed with repeat_eta_0 and gets through. The mission up to room 2."""
-    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.bench import montecarlo as mc
     from apf_explorer.worlds import generator as gen
     from apf_explorer.worlds.config import load_config, trap_variants
     cfg = load_config()

@@ -1,4 +1,4 @@
-"""bench/mission's ROS-free part (apf_explorer.analysis.mission_bench): reading a run
+"""bench/mission's ROS-free part (apf_explorer.bench.mission): reading a run
 folder (result.json, analysis.json, map.yaml, the bag's ground truth and contacts), the
 checks on ground truth and the map scores (issue 15), the goals of issue 5 with the rooms read
 from the world, the table, the JSON, the command line; the mission itself replaced by a
@@ -10,8 +10,8 @@ import os
 import numpy as np
 import pytest
 
-from apf_explorer.analysis import mission_bench as B
-from apf_explorer.analysis import runner
+from apf_explorer.bench import mission as B
+from apf_explorer.bench import runner
 from apf_explorer.errors import UserError
 from apf_explorer.worlds import generator
 from apf_explorer.mapping.mapfile import save_map

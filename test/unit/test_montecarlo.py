@@ -1,4 +1,4 @@
-"""The Monte-Carlo benchmark's plan, scoring and summary (apf_explorer.analysis.montecarlo),
+"""The Monte-Carlo benchmark's plan, scoring and summary (apf_explorer.bench.montecarlo),
 on synthetic run results: no simulator. Criteria from issue 9: the right outcome in the
 right room, back at the base within 0.5 m by ground truth, no contact; trap runs through
 the U within 60 s simulated of meeting it; goals 19 of 20 and no contact anywhere."""
@@ -9,8 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from apf_explorer.analysis import montecarlo as mc
-from apf_explorer.analysis import runner
+from apf_explorer.bench import montecarlo as mc
+from apf_explorer.bench import runner
 from apf_explorer.params import ParamError
 
 META = {"base": [0.0, 0.0],

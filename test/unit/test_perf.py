@@ -1,11 +1,11 @@
-"""apf_explorer.analysis.perf: /proc parsing, node discovery, the cost table (bench/rtf)."""
+"""apf_explorer.bench.perf: /proc parsing, node discovery, the cost table (bench/rtf)."""
 import os
 import struct
 import time
 
 import pytest
 
-from apf_explorer.analysis import perf
+from apf_explorer.bench import perf
 
 
 def stat_line(pid, comm, ppid, utime, stime, cutime=0, cstime=0, start=1000, state="S"):

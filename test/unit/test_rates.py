@@ -1,8 +1,8 @@
-"""apf_explorer.analysis.rates: loop rates in a window, missed ticks, latency (bench/rates)."""
+"""apf_explorer.bench.rates: loop rates in a window, missed ticks, latency (bench/rates)."""
 import numpy as np
 import pytest
 
-from apf_explorer.analysis import rates
+from apf_explorer.bench import rates
 from apf_explorer.analysis.bag import Bag, Series
 
 

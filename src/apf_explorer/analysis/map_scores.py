@@ -27,8 +27,8 @@ the depth below the surface inside one (0.1 m into a wall is 0.1 m off).
 Goals (issue 15): precision >= 95 %, recall >= 90 % (imu odometry); the false-occupied
 rate and the displacement have limits of their own (:data:`GOALS`). A score that cannot
 be measured (no occupied cell, no surface seen) is a missed goal, never a pass.
-Rospy-free; used by bench/map_accuracy, bench/mission (:mod:`.mission_bench`), the bag
-report (:mod:`.report`) and test/unit/test_map_scores.py.
+Rospy-free; used by bench/map_accuracy, bench/mission (:mod:`apf_explorer.bench.mission`),
+the bag report (:mod:`.report`) and test/unit/test_map_scores.py.
 """
 import math
 import os

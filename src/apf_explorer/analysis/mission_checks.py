@@ -1,9 +1,10 @@
 """The checks of a finished mission on ground truth (issue 15), one rule for bench/mission
-(:mod:`.mission_bench`) and the Monte-Carlo run (:mod:`.montecarlo`):
+(:mod:`apf_explorer.bench.mission`) and the Monte-Carlo run
+(:mod:`apf_explorer.bench.montecarlo`):
 
 - **outcome**: what the world says the mission should end with
-  (:func:`.runner.expected_outcome`: ``found`` for a marker of the world, ``not_found``
-  for an id in no room);
+  (:func:`apf_explorer.bench.runner.expected_outcome`: ``found`` for a marker of the
+  world, ``not_found`` for an id in no room);
 - **room**: a ``found`` marker found in its own room;
 - **home**: the robot's last ground-truth position (the bag's /ground_truth/odom, the
   simulator's p3d) within :data:`HOME_TOLERANCE` of the base;

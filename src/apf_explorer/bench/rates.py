@@ -1,5 +1,20 @@
-"""Achieved loop rates in simulated time and the scan-to-command latency (issue 8,
-bench/rates).
+"""Every loop's achieved rate in simulated time, and the scan-to-command latency (issue 8).
+
+Runs the full stack as bench/rtf does (launch/mission.launch, marker 8, headless, as fast
+as possible, lockstep as the launch's default, mapping on) and records, with
+`rosbag record`, the topics that show each loop's rate: /odom (odometry, 200 Hz),
+/navigation/apf_force (the planner thread's own output, 100 Hz), /navigation/setpoint
+and the two wheel commands (the controller thread, 100 Hz),
+/scan (40 Hz), /imu (150 Hz), /joint_states (50 Hz) and the latency topic
+/navigation/scan_to_command_latency; the camera's 10 Hz frames (0.9 MB each) are not
+recorded: their header stamps are taken live from the raw messages, with the simulated
+time of their arrival (the latest /clock) as receive time. Between the simulated times
+--warmup and --warmup + --duration it computes each rate on header stamps and on
+receive times, the lag between them, the missed ticks (apf_explorer.analysis.rates),
+and the scan-to-command latency's mean, 95th percentile and maximum.
+
+Prints the table, writes bench/results/rates.json; exit status 1 when a loop misses its
+goal (within 2 % of nominal), 0 otherwise.
 
 Every periodic loop of the stack is judged by the topic it publishes: the odometry by
 /odom (200 Hz), the navigation's planner thread by /navigation/apf_force (100 Hz, stamped
@@ -29,6 +44,11 @@ time from the stamp of the scan a command was computed from to the command).
 
 The bag is read with :mod:`apf_explorer.analysis.bag`.
 """
+import os
+import sys
+import tempfile
+import threading
+import time
 from dataclasses import dataclass
 from typing import List, Optional
 
@@ -225,3 +245,105 @@ def rows_json(rows, latency=None):
 
 def failures(rows: List[RateRow]):
     return [r for r in rows if not r.ok]
+
+
+def parse_args(argv):
+    from apf_explorer.errors import ArgumentParser
+    from apf_explorer.bench import perf
+    ap = ArgumentParser(prog="bench/rates", description=__doc__.split("\n\n")[0])
+    perf.add_window_args(ap, 5.0, ", so every loop runs (default 5)")
+    perf.add_output_args(ap, "rates.json")
+    ap.add_argument("--keep-bag", action="store_true", help="keep the recorded bag")
+    return perf.parse_window_args(ap, argv)
+
+
+class StampLog:
+    """Header stamps [s] of a topic, read from the raw messages (nothing deserialised),
+    and their receive times: ``clock()`` (simulated seconds, or None) at arrival."""
+
+    def __init__(self, topic, clock):
+        import rospy
+        from apf_explorer.analysis.bag import header_stamp
+        self._stamp = header_stamp
+        self._clock = clock
+        self.stamps, self.received = [], []
+        self._lock = threading.Lock()
+        self.sub = rospy.Subscriber(topic, rospy.AnyMsg, self._cb, queue_size=100,
+                                    buff_size=1 << 25, tcp_nodelay=True)
+
+    def _cb(self, msg):
+        t, now = self._stamp(msg._buff)[0], self._clock()
+        if now is None:                 # no /clock yet: no receive time to pair it with
+            return
+        with self._lock:
+            self.stamps.append(t)
+            self.received.append(now)
+
+    def times(self):
+        """(stamps, receive times), aligned."""
+        with self._lock:
+            return list(self.stamps), list(self.received)
+
+
+def stop_recorder(env, proc, bag, timeout=60.0):
+    """SIGINT the recorder's process group and wait until the bag is closed."""
+    env.terminate(proc, timeout=30.0)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and (os.path.exists(bag + ".active")
+                                           or not os.path.exists(bag)):
+        time.sleep(0.2)
+    if not os.path.exists(bag):
+        raise RuntimeError("rosbag record left no bag at %s" % bag)
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    from apf_explorer.bench import perf
+    from apf_explorer.analysis.bag import read_bag
+    from apf_explorer.jsonio import write_json
+    run_dir = tempfile.mkdtemp(prefix="apf_rates_")
+    bag = os.path.join(run_dir, "rates.bag")
+    recorded = [t for t, _, _ in GOALS if t != CAMERA] + [LATENCY]
+    launch_args = dict(marker_id=args.marker, real_time_factor="0", gui="false",
+                       rviz="false", mapping="true", record="false", run_dir=run_dir)
+    notes = []
+    with perf.StackRun("mission.launch", log_dir=os.path.join(run_dir, "ros"),
+                       **launch_args) as run:
+        recorder = run.env.run(["rosbag", "record", "--quiet", "--tcpnodelay", "-O", bag]
+                               + recorded, "rosbag.log")
+        camera = StampLog(CAMERA, lambda: run.sim_time)
+        start, end = args.warmup, args.warmup + args.duration
+        if not run.wait_sim(start, args.wall_timeout, "start of the window"):
+            raise RuntimeError("the launch ended before simulated time %.1f s" % start)
+        if not run.wait_sim(end + 0.5, args.wall_timeout, "end of the window"):
+            notes.append("the launch ended at %.1f s simulated, before the window's end"
+                         % run.sim_time)
+            end = min(end, run.sim_time)
+        stop_recorder(run.env, recorder, bag)
+        camera.sub.unregister()
+        camera_stamps, camera_received = camera.times()
+    data = read_bag(bag, set(recorded))
+    rows = rate_rows(data, start, end, extra_times={
+        CAMERA: (camera_stamps, "header stamps (live)", camera_received)})
+    latency = latency_from_bag(data, start, end)
+    machine = perf.machine_info()
+    print("window: simulated %.1f .. %.1f s; machine: %s, %d cores, load average %s"
+          % (start, end, machine["model"], machine["cores"],
+             " ".join("%.2f" % v for v in machine["loadavg"])))
+    for line in format_rows(rows, latency):
+        print(line)
+    for n in notes:
+        print("note: " + n)
+    out = rows_json(rows, latency)
+    out.update({"window_s": [start, end], "machine": machine, "launch_args": launch_args,
+                "notes": notes, "bag": bag if args.keep_bag else None})
+    if not args.keep_bag:
+        os.remove(bag)
+    write_json(args.out, out)
+    print("wrote %s (logs in %s)" % (args.out, run_dir))
+    bad = failures(rows)
+    if bad:
+        print("goal missed: " + ", ".join("%s %s" % (r.topic, "missing" if r.messages == 0
+                                                     else "%.2f Hz" % r.rate) for r in bad))
+        return 1
+    return 0

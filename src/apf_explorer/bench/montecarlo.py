@@ -45,14 +45,12 @@ import numpy as np
 from apf_explorer.analysis.mission_checks import (HOME_TOLERANCE, Track, bag_of,
                                                   check_mission, contacts_cell, marked,
                                                   read_bag_truth, row_fields)
-from apf_explorer.analysis.runner import expected_outcome, run_mission
+from apf_explorer.bench import PKG_DIR, RESULTS_DIR
+from apf_explorer.bench.runner import expected_outcome, run_mission
 from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.jsonio import read_json, write_json
 from apf_explorer.params import ParamError, check_value
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
-RESULTS_DIR = os.path.join(PKG_DIR, "bench", "results")
 DEFAULT_RUNS = 20        # issue 9: 19 successes in 20 runs
 DEFAULT_TRAPS = 2
 SEED_RANGE = 10 ** 6          # world and noise seeds are drawn in 0 .. SEED_RANGE - 1

@@ -5,7 +5,7 @@ at most 200 s of simulated time with zero contacts; the technical report's run t
 Each mission is ``launch/mission.launch`` on its own private master, headless, as fast
 as the machine allows (real_time_factor 0, the launch file's default lockstep, so the
 load does not change the run), recording a bag (record:=true) so that the supervisor's
-bag analysis (:mod:`.report`) runs: :func:`apf_explorer.analysis.runner.run_mission`.
+bag analysis (:mod:`.report`) runs: :func:`apf_explorer.bench.runner.run_mission`.
 The lockstep topics reported are the simulator's ``lockstep_topics`` parameter as the
 launch set it. What each id should end with comes from the world
 (:func:`apf_explorer.worlds.generator.marker_rooms`: the generator's metadata beside a
@@ -30,7 +30,7 @@ run is): outcome, room, home within 0.5 m of the base, contacts the larger of th
 supervisor's and the bag's count; each is a column and a goal, as are the map goals.
 
 The real-time factor is simulated over wall time of the mission itself. The JSON names
-the machine (:func:`apf_explorer.analysis.perf.machine_info`). Rospy is only imported
+the machine (:func:`apf_explorer.bench.perf.machine_info`). Rospy is only imported
 to run missions; the table, JSON and goal code is plain Python (tested by
 test/unit/test_mission_bench.py).
 """
@@ -44,16 +44,15 @@ from apf_explorer.analysis import map_scores
 from apf_explorer.analysis.mission_checks import (CONTACT_LIMIT, HOME_TOLERANCE, bag_of,
                                                   check_mission, contacts_cell, marked,
                                                   read_bag_truth, row_fields, world_base)
-from apf_explorer.analysis.perf import machine_info
-from apf_explorer.analysis.runner import expected_outcome, run_mission
+from apf_explorer.bench import PKG_DIR, RESULTS_DIR
+from apf_explorer.bench.perf import machine_info
+from apf_explorer.bench.runner import expected_outcome, run_mission
 from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.jsonio import read_json, write_json
 from apf_explorer.worlds.generator import marker_rooms
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
 DEFAULT_WORLD = os.path.join(PKG_DIR, "worlds", "rooms.world")
-DEFAULT_OUT = os.path.join(PKG_DIR, "bench", "results", "mission.json")
+DEFAULT_OUT = os.path.join(RESULTS_DIR, "mission.json")
 DEFAULT_IDS = (582, 26, 8)
 
 LOCKSTEP_PARAM = "/sim/lockstep_topics"      # the simulator's, as the launch set it
@@ -132,7 +131,7 @@ def _map_score(row, key):
 
 def run_and_measure(marker_id, run_dir, world, wall_timeout, log=print, rooms=None,
                     truth=None):
-    """One mission (:func:`~apf_explorer.analysis.runner.run_mission`) and its table row,
+    """One mission (:func:`~apf_explorer.bench.runner.run_mission`) and its table row,
     with the lockstep topics it ran with. UserError if it did not end in time."""
     run = run_mission(marker_id, run_dir, wall_timeout, world=world,
                       read_params=[LOCKSTEP_PARAM], log=log)

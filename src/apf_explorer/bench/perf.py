@@ -29,6 +29,8 @@ import time
 from dataclasses import dataclass, field
 from typing import List, Optional
 
+from apf_explorer.bench import RESULTS_DIR
+
 CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 # names for roscore's processes, which carry no __name:= (rosout does)
@@ -355,7 +357,7 @@ def format_budgets(table, budgets=BUDGETS):
     if table.speed:
         during = ("" if table.speed_during is None
                   else ", %.1f in it (mean of samples)" % table.speed_during)
-        lines.append("machine speed (reference loop, apf_explorer.analysis.perf."
+        lines.append("machine speed (reference loop, apf_explorer.bench.perf."
                      "reference_speed): %.1f before, %.1f after the window%s [million "
                      "iterations per CPU s]; CPU figures scale with its inverse"
                      % (table.speed + (during,)))
@@ -605,3 +607,28 @@ EXPECTED_NODES = ("sim", "odometry", "aruco_marker_publisher",
                   "navigation|mobile_navigation_node",
                   "slam_gmapping", "mission_supervisor", "path_publisher",
                   "robot_state_publisher", "rosmaster", "rosout")
+
+
+# --------------------------------------------------- bench/rtf's and bench/rates' window
+def add_window_args(ap, warmup, warmup_why):
+    """The measured window of simulated time and the mission's marker (bench/rtf, rates)."""
+    ap.add_argument("--duration", type=float, default=60.0,
+                    help="simulated seconds measured (default 60)")
+    ap.add_argument("--warmup", type=float, default=warmup,
+                    help="simulated seconds before the window opens" + warmup_why)
+    ap.add_argument("--marker", default="8", help="marker id of the mission (default 8)")
+
+
+def add_output_args(ap, name):
+    """The wall timeout and the JSON output bench/results/``name``."""
+    ap.add_argument("--wall-timeout", type=float, default=900.0,
+                    help="give up after this many wall seconds per phase (default 900)")
+    ap.add_argument("--out", default=os.path.join(RESULTS_DIR, name),
+                    help="JSON output (default bench/results/%s)" % name)
+
+
+def parse_window_args(ap, argv):
+    args = ap.parse_args(argv)
+    if not args.duration > 0 or args.warmup < 0:
+        ap.error("--duration must be > 0 and --warmup >= 0")
+    return args

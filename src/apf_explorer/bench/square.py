@@ -1,7 +1,8 @@
-"""`rosrun apf_explorer square_benchmark`: UMBmark on the simulated robot (report Fig. 7, 8).
+"""`bench/square`: UMBmark on the simulated robot (report Fig. 7, 8).
 
 Starts its own ROS master, the simulator (empty world, optionally with systematic wheel
-errors switched on) and the odometry node, drives the bidirectional square (n runs
+errors switched on: a parameter overlay in the output folder, loaded over
+config/sim.yaml by sim.launch's ``sim_overlay``) and the odometry node, drives the bidirectional square (n runs
 clockwise, n counter-clockwise) steering on odometry, compares each run's return
 position with ground truth and prints the UMBmark figures for `imu` and `passive` yaw.
 From the passive runs it estimates the correction factors (Borenstein & Feng), writes
@@ -11,17 +12,16 @@ with it.
 import json
 import math
 import os
-import sys
 import time
 
 import yaml
 
-from apf_explorer.errors import ArgumentParser, UserError, run_main
+from apf_explorer.bench import PKG_DIR
+from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.odometry import umbmark
 from apf_explorer.odometry.square import CCW, CW, SquarePath
 from apf_explorer.testing.rosenv import RosEnv
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4  # nominal, as config/odometry.yaml
 
 
@@ -38,14 +38,13 @@ def relative(start, end):
     return c * dx + s * dy, -s * dx + c * dy
 
 
-def write_sim_config(path, separation, left_radius, right_radius):
-    """config/sim.yaml with the true wheel geometry set."""
-    with open(os.path.join(PKG_DIR, "config", "sim.yaml")) as fh:
-        cfg = yaml.safe_load(fh)
-    cfg.update(true_wheel_separation=separation, true_left_wheel_radius=left_radius,
-               true_right_wheel_radius=right_radius)
+def write_wheel_overlay(path, separation, left_radius, right_radius):
+    """The simulator's true wheel geometry [m] (0 = nominal) as a parameter overlay that
+    sim.launch loads over config/sim.yaml (``sim_overlay``)."""
     with open(path, "w") as fh:
-        yaml.safe_dump(cfg, fh)
+        yaml.safe_dump(dict(true_wheel_separation=separation,
+                            true_left_wheel_radius=left_radius,
+                            true_right_wheel_radius=right_radius), fh)
 
 
 class SquareDriver:
@@ -137,11 +136,11 @@ def benchmark(args):
     os.makedirs(out, exist_ok=True)
     log = print
     with RosEnv(log_dir=os.path.join(out, "ros")) as env:
-        sim_cfg = os.path.join(out, "sim.yaml")
-        write_sim_config(sim_cfg, args.true_separation, args.true_left_radius,
-                         args.true_right_radius)
+        overlay = os.path.join(out, "sim_wheels.yaml")
+        write_wheel_overlay(overlay, args.true_separation, args.true_left_radius,
+                            args.true_right_radius)
         sim = env.launch("sim.launch", world=os.path.join(PKG_DIR, "worlds", "empty.world"),
-                         real_time_factor=str(args.real_time_factor), sim_config=sim_cfg,
+                         real_time_factor=str(args.real_time_factor), sim_overlay=overlay,
                          lockstep_topics="[/odom]")
         rospy.init_node("square_benchmark", anonymous=True, disable_signals=True)
         log("square benchmark: %d x %.1f m squares per direction; sim wheels: separation "
@@ -196,7 +195,7 @@ def benchmark(args):
 
 
 def main(argv=None):
-    parser = ArgumentParser(prog="square_benchmark", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="bench/square", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="runs per direction (UMBmark: 5)")
     parser.add_argument("--side", type=float, default=4.0, help="side of the square [m]")
     parser.add_argument("--true-separation", type=float, default=0.42,
@@ -228,8 +227,4 @@ def main(argv=None):
     if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
         parser.error("--real-time-factor=%r: expected a number >= 0 (0 = as fast as possible)"
                      % args.real_time_factor)
-    run_main(lambda: benchmark(args), "square_benchmark")
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])
+    return benchmark(args)
