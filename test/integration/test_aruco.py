@@ -19,7 +19,6 @@ from std_msgs.msg import UInt32MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from apf_explorer.testing.probe import TopicLog, wait_sim, wait_until
-from test_sim import start_sim  # noqa: E402 (same folder)
 
 NODE = "/aruco_marker_publisher"
 FIRST_READ_WITHIN = 1.0  # [s] simulated, issue 4: the id is in markers_list within 1 s
@@ -39,9 +38,9 @@ def facing(marker_id):
                 yaw="%.6f" % math.atan2(-ny, -nx))
 
 
-def run_scene(env, name, sim_args, aruco_args=None):
+def run_scene(env, start_sim, name, sim_args, aruco_args=None):
     """Start sim.launch then aruco.launch; returns (sim, aruco) Popens."""
-    sim, _ = start_sim(env, name, **sim_args)
+    sim, _ = start_sim(name, **sim_args)
     aruco = env.launch("aruco.launch", log_name=name + "_aruco.log", **(aruco_args or {}))
     return sim, aruco
 
@@ -59,14 +58,14 @@ def wait_lists(lists, aruco, n=1):
 
 @pytest.mark.parametrize("marker_id,reference_frame", [
     (582, ""), (26, ""), (8, "robot_footprint")])
-def test_reads_each_marker_from_1_5_m(ros_env, marker_id, reference_frame):
+def test_reads_each_marker_from_1_5_m(ros_env, start_sim, marker_id, reference_frame):
     sim, aruco = None, None
     lists = TopicLog(NODE + "/markers_list", UInt32MultiArray)
     markers = TopicLog(NODE + "/markers", MarkerArray)
     result = TopicLog(NODE + "/result", Image) if marker_id == 26 else None
     debug = TopicLog(NODE + "/debug", Image) if marker_id == 26 else None
     try:
-        sim, aruco = run_scene(ros_env, "aruco_%d" % marker_id, facing(marker_id),
+        sim, aruco = run_scene(ros_env, start_sim, "aruco_%d" % marker_id, facing(marker_id),
                                dict(reference_frame=reference_frame))
         wait_lists(lists, aruco)
         t_first = lists.times()[0]
@@ -113,13 +112,13 @@ def test_reads_each_marker_from_1_5_m(ros_env, marker_id, reference_frame):
         stop(ros_env, *[p for p in (aruco, sim) if p is not None])
 
 
-def test_bare_wall_stays_empty(ros_env):
+def test_bare_wall_stays_empty(ros_env, start_sim):
     # south wall 2 (x -3.75..3.75, face at y = -9.9) has no marker
     lists = TopicLog(NODE + "/markers_list", UInt32MultiArray)
     markers = TopicLog(NODE + "/markers", MarkerArray)
     sim, aruco = None, None
     try:
-        sim, aruco = run_scene(ros_env, "aruco_wall",
+        sim, aruco = run_scene(ros_env, start_sim, "aruco_wall",
                                dict(x="0.0", y="%.3f" % (-9.9 + STANDOFF), yaw=str(-math.pi / 2)))
         wait_lists(lists, aruco)
         wait_sim(3.0)

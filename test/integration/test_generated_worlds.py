@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import rospy
 from sensor_msgs.msg import LaserScan
-from test_sim import start_sim
 
 from apf_explorer.sim import raycast2d
 from apf_explorer.testing.probe import TopicLog, wait_until
@@ -47,8 +46,8 @@ def agreement(measured, expected):
     return float(np.mean(both_inf | close))
 
 
-def scan_at_rest(env, name, world_path, **spawn):
-    launch, _ = start_sim(env, name, world=world_path, **spawn)
+def scan_at_rest(env, start_sim, name, world_path, **spawn):
+    launch, _ = start_sim(name, world=world_path, **spawn)
     try:
         scans, gt = TopicLog("/scan", LaserScan), TopicLog("/ground_truth/odom", Odometry)
         wait_until(lambda: scans.count > 5 and gt.count > 5 and rospy.get_time() > 1.0, 120,
@@ -74,9 +73,9 @@ def worlds(tmp_path_factory):
     return base, (random_path, random_world), (trap_path, trap_world, trap_gen.metadata)
 
 
-def test_sim_on_a_generated_world_publishes_its_scan(ros_env, worlds):
+def test_sim_on_a_generated_world_publishes_its_scan(ros_env, start_sim, worlds):
     base, (path, world), _ = worlds
-    ranges, scan, gt = scan_at_rest(ros_env, "sim_generated", path)
+    ranges, scan, gt = scan_at_rest(ros_env, start_sim, "sim_generated", path)
     assert len(ranges) == 720 and np.isfinite(ranges).sum() > 100
     ours = agreement(ranges, expected_ranges(world, scan, gt))
     original = agreement(ranges, expected_ranges(base, scan, gt))
@@ -84,12 +83,12 @@ def test_sim_on_a_generated_world_publishes_its_scan(ros_env, worlds):
     assert ours - original > 0.02, (ours, original)      # the moved cylinder is seen
 
 
-def test_sim_on_a_trap_world_sees_the_trap(ros_env, worlds):
+def test_sim_on_a_trap_world_sees_the_trap(ros_env, start_sim, worlds):
     base, _, (path, world, meta) = worlds
     trap = meta["trap"]
     start, back = np.array(trap["leg_start"]), np.array(trap["back"])
     yaw = math.atan2(*(back - start)[::-1])                # face the U's mouth
-    ranges, scan, gt = scan_at_rest(ros_env, "sim_trap", path, x=str(start[0]),
+    ranges, scan, gt = scan_at_rest(ros_env, start_sim, "sim_trap", path, x=str(start[0]),
                                     y=str(start[1]), yaw=str(yaw))
     ours = agreement(ranges, expected_ranges(world, scan, gt))
     original = agreement(ranges, expected_ranges(base, scan, gt))

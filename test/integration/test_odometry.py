@@ -15,17 +15,17 @@ from nav_msgs.msg import Odometry
 from apf_explorer.odometry.square import CCW
 from apf_explorer.bench.square import SquareDriver, pose2d
 from apf_explorer.testing.probe import TopicLog, rate_of, wait_sim, wait_until
-from test_sim import start_sim
 
 FINAL_ERROR_BOUND = 0.05   # [m] issue 3, imu yaw, 2 x 2 m square
 RATE_TOLERANCE = 0.02      # issue 3: /odom at 200 Hz within 2 %
 
 
 @pytest.fixture(scope="module")
-def sim_odometry(ros_env):
+def sim_odometry(ros_env, start_sim):
     # real time: the loops' rates are asserted, so leave them the slack a real robot has
     # (as fast as possible, a loaded 2-core machine can starve the odometry process)
-    sim, _ = start_sim(ros_env, "sim_odometry", real_time_factor="1", world=os.path.join(os.path.dirname(__file__), "..", "..", "worlds", "empty.world"))
+    sim, _ = start_sim("sim_odometry", real_time_factor="1", world=os.path.join(
+        os.path.dirname(__file__), "..", "..", "worlds", "empty.world"))
     odom = ros_env.launch("odometry.launch", log_name="odometry_imu.log", odometry="imu")
     log = TopicLog("/odom", Odometry, keep=False)
     wait_until(lambda: log.count > 0 or odom.poll() is not None, 60, "/odom")

@@ -8,7 +8,6 @@ import time
 import pytest
 
 from apf_explorer.testing.probe import wait_until
-from test_sim import start_sim
 
 RVIZ_CONFIG = os.path.join(os.path.dirname(__file__), "..", "..", "rviz", "mission.rviz")
 # rviz asks rospack for every package exporting plugins; Debian has no media_export
@@ -24,11 +23,11 @@ def free_display():
 
 @pytest.mark.skipif(shutil.which("rviz") is None or shutil.which("Xvfb") is None,
                     reason="rviz or Xvfb not installed (make setup installs both)")
-def test_rviz_loads_mission_config(ros_env, tmp_path):
+def test_rviz_loads_mission_config(ros_env, start_sim, tmp_path):
     display = free_display()
     xvfb = ros_env.run(["Xvfb", display, "-screen", "0", "1400x900x24", "-nolisten", "tcp"],
                        "xvfb.log")
-    sim, _ = start_sim(ros_env, "sim_rviz", real_time_factor="1")
+    sim, _ = start_sim("sim_rviz", real_time_factor="1")
     odom = ros_env.launch("odometry.launch", log_name="odometry_rviz.log")
     env = dict(ros_env.env, DISPLAY=display)
     paths = subprocess.Popen(["rosrun", "apf_explorer", "path_publisher"], env=env,

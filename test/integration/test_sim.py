@@ -17,31 +17,20 @@ from std_srvs.srv import Empty
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from apf_explorer.testing.probe import PausedSpan, TopicLog, WheelCommander, wait_sim, wait_until
+from apf_explorer.testing.probe import PausedSpan, TopicLog, wait_sim, wait_until
 
 RATE_TOLERANCE = 0.05   # issue 2: each topic's rate within 5 % of nominal (simulated time)
 MOTION_TOLERANCE = 0.05  # issue 2: displacement and yaw rate within 5 %
 WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4
 
 
-def start_sim(env, name, real_time_factor="0", **args):
-    """sim.launch on the session's master; as fast as possible unless told otherwise."""
-    launch = env.launch("sim.launch", log_name=name + ".log",
-                        real_time_factor=real_time_factor, **args)
-    wheels = WheelCommander()
-    wait_until(lambda: launch.poll() is not None or (rospy.get_time() > 0.2 and wheels.connected()),
-               120.0, "sim.launch to start (log %s)" % launch.log_path)
-    assert launch.poll() is None, open(launch.log_path).read()[-3000:]
-    return launch, wheels
-
-
 @pytest.fixture(scope="module")
-def sim(ros_env):
+def sim(ros_env, start_sim):
     # at real time: this process drives the wheels by hand (WheelCommander.hold, every
     # 10 ms of wall time), and a stall of it that a sim several times faster than real
     # time turns into more than the simulator's command_timeout (0.5 s simulated) would
     # stop the wheels mid-drive (seen: 1.86 m of 2.0)
-    launch, wheels = start_sim(ros_env, "sim_rooms", real_time_factor="1")
+    launch, wheels = start_sim("sim_rooms", real_time_factor="1")
     yield wheels
     ros_env.terminate(launch)
 

@@ -9,7 +9,6 @@ import rospy
 from sensor_msgs.msg import Image
 
 from apf_explorer.testing.probe import TopicLog, wait_until
-from test_sim import start_sim  # noqa: E402 (same folder)
 
 # Marker 582 is centred at (7.5, -9.9, 0.2) facing +y; the camera sits 0.2 m ahead of
 # robot_footprint, so the robot stands at y = -9.9 + 1.5 + 0.2 facing -y.
@@ -27,8 +26,8 @@ def decode(img_msg):
     return [] if ids is None else sorted(int(i) for i in ids.ravel())
 
 
-def test_camera_frame_decodes_582_from_1_5_m(ros_env):
-    launch, _ = start_sim(ros_env, "sim_view_582", **VIEW_582)
+def test_camera_frame_decodes_582_from_1_5_m(ros_env, start_sim):
+    launch, _ = start_sim("sim_view_582", **VIEW_582)
     try:
         images = TopicLog("/camera/rgb/image_raw", Image)
         wait_until(lambda: images.count >= 3, 120, "three camera frames")

@@ -21,6 +21,8 @@ from apf_explorer.analysis import metrics as M
 from apf_explorer.analysis.cli import analyse, labels_for
 from apf_explorer.mapping.mapfile import save_map
 
+from bagtools import BagBuilder, noetic_typestore
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NODE = os.path.join(ROOT, "nodes", "analyze_bag")
 
@@ -43,85 +45,6 @@ def circle(t):
     """Ground truth on the circle: x, y [m], yaw [rad] at time t [s]."""
     a = W * np.asarray(t, dtype=float)
     return R * np.sin(a), R * (1.0 - np.cos(a)), a
-
-
-def _store():
-    from rosbags.typesys import Stores, get_typestore
-    return get_typestore(Stores.ROS1_NOETIC)
-
-
-class BagBuilder:
-    """Builds ROS 1 messages with rosbags' Noetic types and writes them in time order."""
-
-    def __init__(self):
-        self.ts = _store()
-        self.items = []           # (receive time [s], topic, msgtype, message)
-
-    def T(self, name):
-        return self.ts.types[name]
-
-    def header(self, t, frame):
-        sec = int(math.floor(t + 1e-12))
-        nsec = int(round((t - sec) * 1e9))
-        if nsec >= 1000000000:
-            sec, nsec = sec + 1, nsec - 1000000000
-        return self.T("std_msgs/msg/Header")(
-            seq=0, stamp=self.T("builtin_interfaces/msg/Time")(sec=sec, nanosec=nsec),
-            frame_id=frame)
-
-    def quat(self, yaw):
-        return self.T("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=math.sin(yaw / 2),
-                                                       w=math.cos(yaw / 2))
-
-    def vec(self, x=0.0, y=0.0, z=0.0, kind="geometry_msgs/msg/Vector3"):
-        return self.T(kind)(x=x, y=y, z=z)
-
-    def odometry(self, t, x, y, yaw, v, w, frame="odom"):
-        G = self.T
-        pose = G("geometry_msgs/msg/Pose")(position=self.vec(x, y, 0.0, "geometry_msgs/msg/Point"),
-                                          orientation=self.quat(yaw))
-        twist = G("geometry_msgs/msg/Twist")(linear=self.vec(v), angular=self.vec(0.0, 0.0, w))
-        return G("nav_msgs/msg/Odometry")(
-            header=self.header(t, frame), child_frame_id="robot_footprint",
-            pose=G("geometry_msgs/msg/PoseWithCovariance")(pose=pose, covariance=np.zeros(36)),
-            twist=G("geometry_msgs/msg/TwistWithCovariance")(twist=twist,
-                                                              covariance=np.zeros(36)))
-
-    def imu(self, t, yaw, wz):
-        return self.T("sensor_msgs/msg/Imu")(
-            header=self.header(t, "imu"), orientation=self.quat(yaw),
-            orientation_covariance=np.zeros(9), angular_velocity=self.vec(0.01, -0.02, wz),
-            angular_velocity_covariance=np.zeros(9), linear_acceleration=self.vec(0, 0, 9.8),
-            linear_acceleration_covariance=np.zeros(9))
-
-    def float32_array(self, values):
-        G = self.T
-        layout = G("std_msgs/msg/MultiArrayLayout")(
-            dim=[G("std_msgs/msg/MultiArrayDimension")(label="wheels", size=len(values),
-                                                       stride=len(values))],
-            data_offset=0)
-        return G("std_msgs/msg/Float32MultiArray")(layout=layout,
-                                                   data=np.array(values, dtype=np.float32))
-
-    def uint32_array(self, values):
-        G = self.T
-        return G("std_msgs/msg/UInt32MultiArray")(
-            layout=G("std_msgs/msg/MultiArrayLayout")(dim=[], data_offset=0),
-            data=np.array(values, dtype=np.uint32))
-
-    def add(self, t_recv, topic, msgtype, msg):
-        self.items.append((t_recv, topic, msgtype, msg))
-
-    def write(self, path):
-        from rosbags.rosbag1 import Writer
-        conns = {}
-        with Writer(path) as writer:
-            for t, topic, msgtype, msg in sorted(self.items, key=lambda i: i[0]):
-                if topic not in conns:
-                    conns[topic] = writer.add_connection(topic, msgtype, typestore=self.ts)
-                writer.write(conns[topic], int(round(t * 1e9)),
-                             self.ts.serialize_ros1(msg, msgtype))
-        return path
 
 
 def mission_bag(path, topics=ALL, odom_error=lambda t: (np.full_like(t, OFFSET[0]),
@@ -304,7 +227,7 @@ def test_rosbag_cpp_record_header():
 
 
 def test_header_detection_from_definitions():
-    ts = _store()
+    ts = noetic_typestore()
     assert B.starts_with_header(ts.generate_msgdef("sensor_msgs/msg/Imu")[0])
     assert not B.starts_with_header(ts.generate_msgdef("std_msgs/msg/UInt32MultiArray")[0])
     assert B.starts_with_header("# comment\n\nstd_msgs/Header header\nfloat64 x\n")

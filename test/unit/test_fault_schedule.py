@@ -170,14 +170,13 @@ def test_rotate_yaw():
 
 # -- simulator side on the engine (PyBullet) ------------------------------------------------
 @pytest.fixture(scope="module")
-def engine(tmp_path_factory):
+def engine(tmp_path_factory, robot_xacro):
     from apf_explorer.worlds.sdf_reader import load_world
     from apf_explorer.sim.config import SimConfig
     from apf_explorer.sim.engine import Simulation
     from apf_explorer.sim.robot import render_xacro
-    from test_urdf import XACRO
     world = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'empty.world')
-    sim = Simulation(SimConfig(), load_world(world), render_xacro(XACRO),
+    sim = Simulation(SimConfig(), load_world(world), render_xacro(robot_xacro),
                      cache_dir=str(tmp_path_factory.mktemp('cache')))
     yield sim
     sim.close()

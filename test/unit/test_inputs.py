@@ -16,7 +16,7 @@ import yaml
 from apf_explorer.inputcheck import Refusals
 from apf_explorer.navigation import node as navnode
 
-from test_mission import CONFIG, yaml_store
+from navconfig import CONFIG, default_mission, yaml_store
 
 NAN, INF = float('nan'), float('inf')
 ODOM, SCAN, MARKERS = '/odom', '/scan', '/aruco_marker_publisher/markers_list'
@@ -198,7 +198,6 @@ def test_aruco_node_never_started_holds_the_robot_from_the_start(nav):
 
 
 def navnode_mission():
-    from test_mission import default_mission
     return default_mission(8)
 
 

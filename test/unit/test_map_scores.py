@@ -2,7 +2,6 @@
 the true map as a lidar maps it passes every goal; an all-free map, an all-occupied map,
 and the true map shifted by 0.3 m or turned by 3 degrees each miss the goals (precision
 >= 95 %, recall >= 90 % from issue 15), where the old agreement passed an all-free map."""
-import dataclasses
 import math
 import os
 
@@ -11,12 +10,13 @@ import pytest
 
 from apf_explorer.analysis import map_scores as S
 from apf_explorer.errors import UserError
-from apf_explorer.mapping.grid import compare_with_truth, rasterize_footprints
+from apf_explorer.mapping.grid import compare_with_truth
 from apf_explorer.mapping.mapfile import save_map
 from apf_explorer.worlds.derived import Footprint
 
+from mapworld import ORIGIN, RES, SIZE, lidar_map, moved
+
 WORLD = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'rooms.world')
-RES, ORIGIN, SIZE = 0.05, (-12.0, -12.0, 0.0), 480     # the mission's map (mapping.yaml)
 # Stations in free space of the base and the three rooms (bench/map_accuracy's route
 # passes them); the robot turns a full circle at each: the lidar's 180 degrees see all
 # round.
@@ -38,30 +38,6 @@ def path():
 @pytest.fixture(scope='module')
 def seen(truth, path):
     return truth.seen_points(S.sample_path(path), S.lidar_view_from_config())
-
-
-def moved(footprints, dx=0.0, dy=0.0, turn_deg=0.0):
-    """The footprints turned about the world origin by ``turn_deg``, then shifted."""
-    c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
-
-    def tf(x, y):
-        return (c * x - s * y + dx, s * x + c * y + dy)
-    return [dataclasses.replace(fp, points=tuple(tf(*p) for p in fp.points),
-                                centre=tf(*fp.centre)) for fp in footprints]
-
-
-def lidar_map(footprints):
-    """The map a perfect lidar mapper makes of ``footprints``: the obstacle cells on the
-    surface (a 4-neighbour outside) occupied, the obstacles' inside unknown, the rest
-    free."""
-    inside = rasterize_footprints(footprints, ORIGIN[0], ORIGIN[1], RES, SIZE, SIZE)
-    outside = ~inside
-    edge = np.zeros_like(inside)
-    edge[1:] |= outside[:-1]
-    edge[:-1] |= outside[1:]
-    edge[:, 1:] |= outside[:, :-1]
-    edge[:, :-1] |= outside[:, 1:]
-    return np.where(inside & edge, 100, np.where(inside, -1, 0)).astype(np.int8)
 
 
 def score(grid, truth, seen):
@@ -180,7 +156,7 @@ def test_the_bag_report_scores_the_run_folders_map(tmp_path):
     carry the map scores, each against its goal."""
     import json
     from apf_explorer.analysis.cli import analyse
-    from test_mission_checks import synthetic_bag
+    from bagtools import synthetic_bag
     truth = S.TrueWorld.from_sdf(WORLD)
     bag = synthetic_bag(str(tmp_path / 'mission.bag'), [(0.0, 0.0), (0.05, 0.0)], [0])
     grid = lidar_map(moved(truth.footprints, dx=0.3))

@@ -13,9 +13,9 @@ import os
 import types
 
 from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
+from navconfig import ROOMS, default_mission, yaml_store
 import numpy as np
 import pytest
-import yaml
 
 from apf_explorer.navigation import node as navnode
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
@@ -28,32 +28,7 @@ from apf_explorer.params import ParamError
 HERE = os.path.dirname(__file__)
 ROOT = os.path.join(HERE, '..', '..')
 WORLD = os.path.join(ROOT, 'worlds', 'rooms.world')
-CONFIG = os.path.join(ROOT, 'config', 'navigation.yaml')
 INC = 3.14 / 719
-ROOMS = [Room('room1', (7.8, -2.5)), Room('room2', (-7.5, -1.5)), Room('room3', (7.5, 8.0))]
-
-
-def yaml_store(profile='default', **overrides):
-    raw = yaml.safe_load(open(CONFIG))
-    store = {}
-
-    def put(prefix, d):
-        for k, v in d.items():
-            store[prefix + k] = v
-            if isinstance(v, dict):
-                put(prefix + k + '/', v)
-    put('~', raw)
-    store['~profile'] = profile
-    store.update({'~' + k: v for k, v in overrides.items()})
-    return lambda name, default=None: store.get(name, default)
-
-
-def default_mission(target, rooms=ROOMS, **overrides):
-    cfg = navnode.read_params(yaml_store(**overrides))
-    m = dict(cfg['mission'], rooms=rooms)
-    return (Mission(MissionConfig(target_id=target, **m), ApfPlanner(ApfGains(**cfg['gains'])),
-                    rng=np.random.default_rng(0)),
-            IoLinController(**cfg['controller']))
 
 
 # ------------------------------------------------------------------ ideal robot

@@ -15,8 +15,8 @@ from apf_explorer.bench import runner
 from apf_explorer.errors import UserError
 from apf_explorer.worlds import generator
 from apf_explorer.mapping.mapfile import save_map
-from test_map_scores import ORIGIN, RES, SIZE, lidar_map, moved
-from test_mission_checks import synthetic_bag
+from bagtools import synthetic_bag
+from mapworld import ORIGIN, RES, SIZE, lidar_map, moved
 
 WORLD = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'rooms.world')
 ROOMS = {582: 'room1', 26: 'room2', 8: 'room3'}       # original-world.md

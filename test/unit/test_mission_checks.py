@@ -11,7 +11,7 @@ import pytest
 
 from apf_explorer.analysis import mission_checks as C
 from apf_explorer.worlds import generator
-from test_analysis import BagBuilder          # test/unit/test_analysis.py's bag writer
+from bagtools import synthetic_bag
 
 WORLD = os.path.join(os.path.dirname(__file__), '..', '..', 'worlds', 'rooms.world')
 BASE = (0.0, 0.0)
@@ -77,18 +77,6 @@ def test_table_cells_mark_the_failed_checks():
     assert C.marked(row, 'contacts', '2') == '2 !' and C.marked(row, 'home', '0.36') == '0.36'
     # a row of an older result file: shown as it is
     assert C.contacts_cell({'contacts': 0}) == '0' and C.marked({}, 'home', 'x') == 'x'
-
-
-def synthetic_bag(path, points, contacts):
-    """/ground_truth/odom through ``points`` (10 Hz) and /sim/contacts counts (1 Hz)."""
-    b = BagBuilder()
-    for k, (x, y) in enumerate(points):
-        b.add(0.1 * k, '/ground_truth/odom', 'nav_msgs/msg/Odometry',
-              b.odometry(0.1 * k, x, y, 0.5, 0.0, 0.0, frame='map'))
-    U32 = b.T('std_msgs/msg/UInt32')
-    for k, n in enumerate(contacts):
-        b.add(float(k), '/sim/contacts', 'std_msgs/msg/UInt32', U32(data=n))
-    return b.write(path)
 
 
 def test_the_bag_gives_the_final_position_and_the_largest_contact_count(tmp_path):

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from test_urdf import XACRO
 
 from apf_explorer.sim.config import SimConfig
 from apf_explorer.sim.engine import Simulation
@@ -27,8 +26,8 @@ WALL_WORLD = """<?xml version="1.0"?>
 
 
 @pytest.fixture(scope="module")
-def urdf():
-    return render_xacro(XACRO)
+def urdf(robot_xacro):
+    return render_xacro(robot_xacro)
 
 
 def make_sim(tmp_path, urdf, wall_face_x=2.0 + HOKUYO_X, **cfg):
@@ -88,7 +87,7 @@ def test_driving_into_a_wall_counts_one_contact_and_reset(tmp_path, urdf):
         sim.close()
 
 
-def test_true_wheel_separation_changes_turn_rate(tmp_path):
+def test_true_wheel_separation_changes_turn_rate(tmp_path, robot_xacro):
     def yaw_rate(urdf_text):
         sim = make_sim(tmp_path, urdf_text, wall_face_x=20.0)
         try:
@@ -98,8 +97,8 @@ def test_true_wheel_separation_changes_turn_rate(tmp_path):
             return sim.ground_truth()[3][2]
         finally:
             sim.close()
-    nominal = yaw_rate(render_xacro(XACRO))
-    wide = yaw_rate(render_xacro(XACRO, {"wheel_separation": 0.44}))
+    nominal = yaw_rate(render_xacro(robot_xacro))
+    wide = yaw_rate(render_xacro(robot_xacro, {"wheel_separation": 0.44}))
     assert nominal == pytest.approx(1.0, rel=0.05)
     assert wide == pytest.approx(nominal * 0.4 / 0.44, rel=0.03)
 

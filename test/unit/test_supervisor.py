@@ -13,8 +13,6 @@ import pytest
 from apf_explorer import supervisor
 from apf_explorer.errors import UserError, node_error_key
 
-from test_errors import master  # noqa: F401 - the fake master fixture
-
 RECORD_YAML = os.path.join(os.path.dirname(__file__), "..", "..", "config", "record.yaml")
 
 

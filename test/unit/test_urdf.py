@@ -1,12 +1,9 @@
 """The robot description: dimensions from the report's table, frames, true-geometry args."""
-import os
 import xml.etree.ElementTree as ET
 
 import pytest
 
 from apf_explorer.sim.robot import links_without_inertial, render_xacro
-
-XACRO = os.path.join(os.path.dirname(__file__), "..", "..", "urdf", "robot.urdf.xacro")
 
 
 def joint(root, name):
@@ -17,8 +14,8 @@ def floats(text):
     return [float(v) for v in text.split()]
 
 
-def test_nominal_geometry_and_frames():
-    root = ET.fromstring(render_xacro(XACRO))
+def test_nominal_geometry_and_frames(robot_xacro):
+    root = ET.fromstring(render_xacro(robot_xacro))
     links = {l.get("name") for l in root.findall("link")}
     assert {"robot_footprint", "chassis", "left_wheel", "right_wheel", "camera",
             "camera_link_optical", "hokuyo", "imu"} <= links
@@ -40,19 +37,19 @@ def test_nominal_geometry_and_frames():
     wheel = [l for l in root.findall("link") if l.get("name") == "left_wheel"][0]
     cyl = wheel.find("collision/geometry/cylinder")
     assert (float(cyl.get("radius")), float(cyl.get("length"))) == (0.1, 0.05)
-    assert set(links_without_inertial(render_xacro(XACRO))) == {"robot_footprint", "camera_link_optical", "imu"}
+    assert set(links_without_inertial(render_xacro(robot_xacro))) == {"robot_footprint", "camera_link_optical", "imu"}
 
 
-def test_true_geometry_arguments():
-    root = ET.fromstring(render_xacro(XACRO, {"wheel_separation": 0.42, "left_wheel_radius": 0.099}))
+def test_true_geometry_arguments(robot_xacro):
+    root = ET.fromstring(render_xacro(robot_xacro, {"wheel_separation": 0.42, "left_wheel_radius": 0.099}))
     assert floats(joint(root, "left_wheel_hinge").find("origin").get("xyz")) == pytest.approx([0, 0.21, -0.001])
     assert floats(joint(root, "right_wheel_hinge").find("origin").get("xyz")) == pytest.approx([0, -0.21, 0])
 
 
-def test_pybullet_gets_every_link_with_an_inertial_the_frames_nearly_massless():
+def test_pybullet_gets_every_link_with_an_inertial_the_frames_nearly_massless(robot_xacro):
     import xml.etree.ElementTree as ET
     from apf_explorer.sim.robot import FRAMELESS_MASS, with_frameless_inertials
-    text = render_xacro(XACRO)
+    text = render_xacro(robot_xacro)
     filled = with_frameless_inertials(text)
     assert links_without_inertial(filled) == []
     masses = {l.get("name"): float(l.find("inertial/mass").get("value"))
