@@ -9,17 +9,17 @@ is not.
 """
 import math
 
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 import rospy
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 
-from apf_explorer.sim import raycast2d, sdf
+from apf_explorer.sim import raycast2d
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
-
-from test_sim import start_sim
+from apf_explorer.worlds.config import load_config
+from apf_explorer.worlds.sdf_reader import load_world
 
 LIDAR_OFFSET = (0.15, 0.0, 0.2)   # [m] hokuyo in robot_footprint (urdf/robot.urdf.xacro)
 AGREE = 0.05                      # [m] a ray agrees with the geometry within this
@@ -46,8 +46,8 @@ def agreement(measured, expected):
     return float(np.mean(both_inf | close))
 
 
-def scan_at_rest(env, name, world_path, **spawn):
-    launch, _ = start_sim(env, name, world=world_path, **spawn)
+def scan_at_rest(env, start_sim, name, world_path, **spawn):
+    launch, _ = start_sim(name, world=world_path, **spawn)
     try:
         scans, gt = TopicLog("/scan", LaserScan), TopicLog("/ground_truth/odom", Odometry)
         wait_until(lambda: scans.count > 5 and gt.count > 5 and rospy.get_time() > 1.0, 120,
@@ -64,8 +64,8 @@ def scan_at_rest(env, name, world_path, **spawn):
 @pytest.fixture(scope="module")
 def worlds(tmp_path_factory):
     out = tmp_path_factory.mktemp("generated")
-    cfg = generator.load_config()
-    base = sdf.load_world(cfg.path(cfg.base_world))
+    cfg = load_config()
+    base = load_world(cfg.path(cfg.base_world))
     random_path, trap_path = str(out / "random.world"), str(out / "trap.world")
     random_world = generator.save(generator.generate_world(WORLD_SEED, cfg), random_path)
     trap_gen = generator.trap_world(TRAP_SEED, cfg)
@@ -73,9 +73,9 @@ def worlds(tmp_path_factory):
     return base, (random_path, random_world), (trap_path, trap_world, trap_gen.metadata)
 
 
-def test_sim_on_a_generated_world_publishes_its_scan(ros_env, worlds):
+def test_sim_on_a_generated_world_publishes_its_scan(ros_env, start_sim, worlds):
     base, (path, world), _ = worlds
-    ranges, scan, gt = scan_at_rest(ros_env, "sim_generated", path)
+    ranges, scan, gt = scan_at_rest(ros_env, start_sim, "sim_generated", path)
     assert len(ranges) == 720 and np.isfinite(ranges).sum() > 100
     ours = agreement(ranges, expected_ranges(world, scan, gt))
     original = agreement(ranges, expected_ranges(base, scan, gt))
@@ -83,12 +83,12 @@ def test_sim_on_a_generated_world_publishes_its_scan(ros_env, worlds):
     assert ours - original > 0.02, (ours, original)      # the moved cylinder is seen
 
 
-def test_sim_on_a_trap_world_sees_the_trap(ros_env, worlds):
+def test_sim_on_a_trap_world_sees_the_trap(ros_env, start_sim, worlds):
     base, _, (path, world, meta) = worlds
     trap = meta["trap"]
     start, back = np.array(trap["leg_start"]), np.array(trap["back"])
     yaw = math.atan2(*(back - start)[::-1])                # face the U's mouth
-    ranges, scan, gt = scan_at_rest(ros_env, "sim_trap", path, x=str(start[0]),
+    ranges, scan, gt = scan_at_rest(ros_env, start_sim, "sim_trap", path, x=str(start[0]),
                                     y=str(start[1]), yaw=str(yaw))
     ours = agreement(ranges, expected_ranges(world, scan, gt))
     original = agreement(ranges, expected_ranges(base, scan, gt))

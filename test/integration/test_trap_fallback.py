@@ -9,19 +9,20 @@ fallback plans on -, navigation, supervisor), headless, as fast as possible.
 Behaviour asserted: the robot meets the U (a local minimum near it, answered with a
 path on the map: 'global' in the result's minima), gets past it within 60 s of simulated
 time of meeting it (issue 14's bound, scored by the Monte-Carlo benchmark's own
-apf_explorer.analysis.montecarlo.trap_timing on the ground truth), finds 582 in room 1,
+apf_explorer.bench.montecarlo.trap_timing on the ground truth), finds 582 in room 1,
 comes back to the base, no contact. Wall-clock figures are only timeouts.
 """
 import json
 import math
 
-import numpy as np
 from nav_msgs.msg import Odometry
+import numpy as np
 from std_msgs.msg import UInt32
 
-from apf_explorer.analysis import montecarlo as mc
+from apf_explorer.bench import montecarlo as mc
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
+from apf_explorer.worlds.config import load_config, trap_variants
 
 VARIANT = 'base_room1_mid_U'
 WORLD_SEED = 100
@@ -31,8 +32,8 @@ WALL_LIMIT = 1800.0         # [s] wall-clock timeout only (a loaded 2-core machi
 
 
 def test_trap_on_the_first_leg_is_passed_on_a_planned_path(ros_env, tmp_path):
-    cfg = generator.load_config()
-    index = [v.name for v in generator.trap_variants(cfg)].index(VARIANT)
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index(VARIANT)
     gen = generator.trap_world(WORLD_SEED, cfg, variant=index)
     world = str(tmp_path / 'trap.world')
     generator.save(gen, world)

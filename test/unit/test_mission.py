@@ -12,49 +12,24 @@ import math
 import os
 import types
 
+from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
+from navconfig import ROOMS, default_mission, yaml_store
 import numpy as np
 import pytest
-import yaml
 
 from apf_explorer.navigation import node as navnode
 from apf_explorer.navigation.activities import oscillating
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
-from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation, PolarMemory,
-                                             Room, Scan, parse_marker_id, parse_rooms)
+from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation,
+                                             PolarMemory, Room, Scan, parse_marker_id,
+                                             parse_rooms)
 from apf_explorer.params import ParamError
-
-from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.join(HERE, '..', '..')
 WORLD = os.path.join(ROOT, 'worlds', 'rooms.world')
-CONFIG = os.path.join(ROOT, 'config', 'navigation.yaml')
 INC = 3.14 / 719
-ROOMS = [Room('room1', (7.8, -2.5)), Room('room2', (-7.5, -1.5)), Room('room3', (7.5, 8.0))]
-
-
-def yaml_store(profile='default', **overrides):
-    raw = yaml.safe_load(open(CONFIG))
-    store = {}
-
-    def put(prefix, d):
-        for k, v in d.items():
-            store[prefix + k] = v
-            if isinstance(v, dict):
-                put(prefix + k + '/', v)
-    put('~', raw)
-    store['~profile'] = profile
-    store.update({'~' + k: v for k, v in overrides.items()})
-    return lambda name, default=None: store.get(name, default)
-
-
-def default_mission(target, rooms=ROOMS, **overrides):
-    cfg = navnode.read_params(yaml_store(**overrides))
-    m = dict(cfg['mission'], rooms=rooms)
-    return (Mission(MissionConfig(target_id=target, **m), ApfPlanner(ApfGains(**cfg['gains'])),
-                    rng=np.random.default_rng(0)),
-            IoLinController(**cfg['controller']))
 
 
 # ------------------------------------------------------------------ ideal robot
@@ -488,10 +463,11 @@ def test_generated_first_leg_trap_is_passed_on_the_map_without_contact(tmp_path,
     """The cramped first leg (the trap between the spawn and cylinder 1, its gaps
     0.9-1.2 m): the fallback's path keeps to the gaps the APF gets through, the APF
     follows it, the mission finds 582 in room 1 and comes home past the trap again."""
-    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.bench import montecarlo as mc
     from apf_explorer.worlds import generator as gen
-    cfg = gen.load_config()
-    index = [v.name for v in gen.trap_variants(cfg)].index(variant)
+    from apf_explorer.worlds.config import load_config, trap_variants
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index(variant)
     gw = gen.trap_world(100 + index, cfg, variant=index)
     path = str(tmp_path / 'trap.world')
     gen.save(gw, path)
@@ -617,10 +593,11 @@ def test_trap_beside_a_door_met_twice_is_passed_within_a_minute():
     holds it (with detour_eta_0 for every detour: the same minimum met again and again,
     a random escape, 70.9 s in the simulator); the path from the minimum met twice is
     followed with repeat_eta_0 and gets through. The mission up to room 2."""
-    from apf_explorer.analysis import montecarlo as mc
+    from apf_explorer.bench import montecarlo as mc
     from apf_explorer.worlds import generator as gen
-    cfg = gen.load_config()
-    index = [v.name for v in gen.trap_variants(cfg)].index('room1_room2_door_U')
+    from apf_explorer.worlds.config import load_config, trap_variants
+    cfg = load_config()
+    index = [v.name for v in trap_variants(cfg)].index('room1_room2_door_U')
     gw = gen.trap_world(767009, cfg, variant=index)
     path = os.path.join(os.environ.get('TMPDIR', '/tmp'), 'trap10_%d.world' % os.getpid())
     gen.save(gw, path)
