@@ -88,6 +88,11 @@ GROUND_KEY = 1e6         # [m] sort key offset: the ground is drawn behind every
 TOP, BOTTOM = 4, 5
 N_FACES = len(FACES)
 FRONT, UPPER, LOWER = 0, 1, 2    # piece kinds: a vertical face, a top or a bottom face
+# texture sampling: TinyRenderer's nearest texel, or trilinear (mip-mapped bilinear, as
+# OpenGL's GL_LINEAR_MIPMAP_LINEAR and OGRE's TFO_TRILINEAR)
+TEXTURE_FILTERS = ("nearest", "trilinear")
+MAX_MIP_LEVELS = 16              # 2^15 texels: more than any texture here
+FILTER_INTS, FILTER_FLOATS = 10, 8   # per-piece record of the filtered kernel (see _filters)
 
 
 def unsupported(world):
@@ -186,6 +191,7 @@ class _Atlas:
         self.channels = channels
         self.parts, self.size = [], 0
         self.entries = {}
+        self.chains = {}
 
     def add(self, key, image, shade_normal, reps):
         """(offset, width, height) of ``image`` (H x W x 3 uint8) shaded for the normal."""
@@ -202,6 +208,36 @@ class _Atlas:
         self.size += data.shape[0] * data.shape[1]
         self.entries[full] = entry
         return entry[:3]
+
+    def mips(self, key, image, shade_normal, reps):
+        """The mip chain of ``image`` shaded for the normal: [(offset, width, height), ...],
+        level 0 the entry :meth:`add` makes, each next level half the previous one's size
+        (rounded down, at least 1) by area averaging (a 2 x 2 box, as glGenerateMipmap),
+        down to 1 x 1; every level repeated ``reps`` times vertically as level 0."""
+        full = (key, tuple(np.round(shade_normal, 9)))
+        if full in self.chains and self.chains[full][0] >= reps:
+            return self.chains[full][1]
+        chain = [self.add(key, image, shade_normal, reps)]
+        img = self._shaded(image, shade_normal)
+        while img.shape[0] > 1 or img.shape[1] > 1:
+            size = (max(1, img.shape[1] // 2), max(1, img.shape[0] // 2))
+            img = cv2.resize(img, size, interpolation=cv2.INTER_AREA).reshape(
+                size[1], size[0], self.channels)
+            chain.append(self._store(img, reps))
+        self.chains[full] = (reps, chain)
+        return chain
+
+    def _shaded(self, image, shade_normal):
+        shaded = shade(np.broadcast_to(shade_normal, (256, 3)), np.arange(256)).astype(np.uint8)
+        img = shaded[image]
+        return np.ascontiguousarray(img[:, :, :1] if self.channels == 1 else img)
+
+    def _store(self, img, reps):
+        data = np.ascontiguousarray(np.tile(img[::-1], (reps, 1, 1)))
+        entry = (self.size, img.shape[1], img.shape[0])
+        self.parts.append(data.reshape(-1, self.channels))
+        self.size += data.shape[0] * data.shape[1]
+        return entry
 
     def array(self):
         """The texels: uint8 grey, or RGB packed in uint32 (one gather per pixel)."""
@@ -225,10 +261,15 @@ class RayCamera:
     from the image centre: pass ``pybullet_principal_point(camera)`` to reproduce it.
     """
 
-    def __init__(self, world, camera, principal_point=None, use_kernel=True):
+    def __init__(self, world, camera, principal_point=None, use_kernel=True,
+                 texture_filter="trilinear"):
         reason = unsupported(world)
         if reason is not None:
             raise ValueError("the ray-cast camera cannot render this world: %s" % reason)
+        if texture_filter not in TEXTURE_FILTERS:
+            raise ValueError("texture_filter %r: expected one of %s"
+                             % (texture_filter, ", ".join(TEXTURE_FILTERS)))
+        self.texture_filter = texture_filter
         self.camera = camera
         # the per-pixel stage in C (raycam_kernel.c) when it builds; numpy otherwise
         self.use_kernel = bool(use_kernel) and _paint_kernel() is not None
@@ -290,6 +331,13 @@ class RayCamera:
         self._smooth = np.zeros(k, bool)
         self._colour = np.zeros((k, 3))          # base colour of untextured primitives
         self._textured_top = np.zeros((k, N_FACES), bool)
+        # trilinear: per primitive and face its mip chain (offset, width, height per level),
+        # the number of levels (0: sampled nearest) and the vertical copies of every level
+        self._mip_off = np.zeros((k, N_FACES, MAX_MIP_LEVELS), np.int64)
+        self._mip_w = np.ones((k, N_FACES, MAX_MIP_LEVELS), np.int64)
+        self._mip_h = np.ones((k, N_FACES, MAX_MIP_LEVELS), np.int64)
+        self._mip_n = np.zeros((k, N_FACES), np.int64)
+        self._mip_reps = np.ones((k, N_FACES), np.int64)
         for i, placed in enumerate(boxes):
             self._add_box(i, placed, ground_z, atlas)
         for j, placed in enumerate(cyls):
@@ -354,6 +402,13 @@ class RayCamera:
                     kv = np.array([MARGIN_UV[1], 0.0, 0.0, 0.0])
                     reps = 1
             offset, width, height = atlas.add(key, np.asarray(image), n_w, reps)
+            if self.texture_filter == "trilinear" and f < 4 and (ku[1:].any() or kv[1:].any()):
+                # a textured vertical face (not a single texel: a plate's margin)
+                chain = atlas.mips(key, np.asarray(image), n_w, reps)[:MAX_MIP_LEVELS]
+                n = len(chain)
+                self._mip_off[i, f, :n], self._mip_w[i, f, :n], self._mip_h[i, f, :n] = \
+                    np.array(chain).T
+                self._mip_n[i, f], self._mip_reps[i, f] = n, reps
             self._ku[i, f], self._kv[i, f] = ku, kv
             self._toff[i, f], self._tw[i, f], self._th[i, f] = offset, width, height
             if f < 4 and kv[3] != 0.0:
@@ -543,10 +598,14 @@ class RayCamera:
         pieces = (_with_fill(depth_a, np.float32, np.nan), _with_fill(depth_b, np.float32, 0.0),
                   _with_fill(v0, np.float32, 0.0), _with_fill(v1, np.float32, 0.0),
                   _with_fill(base, np.int32, self._bg_offset), _with_fill(tw, np.int32, 0))
-        painted = self._paint(run_index, run_lengths, pieces, w, h) \
+        filters = None
+        if self.texture_filter == "trilinear":
+            filters = self._filters(is_front & (self._mip_n[gprim, fc] > 0), gprim, fc,
+                                    sv, u, v1, dx, dy)
+        painted = self._paint(run_index, run_lengths, pieces, filters, w, h) \
             if self.use_kernel else None
         if painted is None:
-            image, depth = self._paint_numpy(pieces, run_index, run_lengths, w, h)
+            image, depth = self._paint_numpy(pieces, filters, run_index, run_lengths, w, h)
         else:
             image, depth = painted
         if side.any():
@@ -562,7 +621,74 @@ class RayCamera:
                           dx, dy)
         return self._finish(image, depth)
 
-    def _paint_numpy(self, pieces, run_index, run_lengths, w, h):
+    def _filters(self, filtered, gprim, fc, sv, u, v1, dx, dy):
+        """Per piece (W, P) the record the trilinear stage reads, flattened with the
+        background's appended, or None when no piece is filtered.
+
+        The mip level is OpenGL's (its spec, eq. 8.5 ff.): lambda = log2(rho), rho the
+        larger of the texel footprint of one image column (du / dcolumn, the hit point's
+        derivative on the face's plane) and of one row (d ty / drow = v1 / fy), in level-0
+        texels; rho <= 1 samples level 0 (magnification). The column footprint leaves out
+        v's change across columns (zero on the horizon row, small near it, where the
+        robot's camera sees markers). Per level j of the two around lambda, with GL_REPEAT
+        across the face and the face's vertical copies clamped at their ends:
+        ints  [filtered, w_j, left column_j, right column_j, last row_j] for j = 0, 1
+              (columns as atlas offsets of row 0), and a spare 0;
+        floats [weight of the right column_j, rows per level-0 row_j] for j = 0, 1, the
+              weight t of level 1, and three spare 0.
+        """
+        if not filtered.any():
+            return None
+        fx = self.camera.fx
+        # the columns' directions change by (ddx, ddy) per column (linear in the column)
+        ddx = (dx[-1] - dx[0]) / max(dx.size - 1, 1)
+        ddy = (dy[-1] - dy[0]) / max(dy.size - 1, 1)
+        edge = np.where(filtered, fc, 0).clip(0, 3)
+        box = np.where(filtered, gprim, 0)
+        normal = self._edge_n[box, edge]                               # (W, P, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n_dir = normal[..., 0] * dx[:, None] + normal[..., 1] * dy[:, None]
+            n_ddir = normal[..., 0] * ddx + normal[..., 1] * ddy
+            dpx = sv * (ddx - dx[:, None] * n_ddir / n_dir)
+            dpy = sv * (ddy - dy[:, None] * n_ddir / n_dir)
+            ku = self._ku[gprim, fc]
+            th = self._th[gprim, fc]
+            du = np.abs((ku[..., 1] * dpx + ku[..., 2] * dpy) * self._tw[gprim, fc])
+            rho = np.maximum(du, np.abs(v1) / self.fy)
+            rho = np.where(filtered & np.isfinite(rho), rho, 1.0)
+        n_levels = np.maximum(self._mip_n[gprim, fc], 1)
+        lod = np.minimum(np.log2(np.maximum(rho, 1.0)), n_levels - 1.0)
+        j0 = np.floor(lod).astype(np.int64)
+        t = lod - j0
+        j1 = np.minimum(j0 + 1, n_levels - 1)
+        ints = np.zeros(filtered.shape + (FILTER_INTS,), np.int64)
+        floats = np.zeros(filtered.shape + (FILTER_FLOATS,), np.float64)
+        ints[..., 0] = filtered
+        frac_u = u - np.floor(u)
+        reps = self._mip_reps[gprim, fc]
+        for slot, j in enumerate((j0, j1)):
+            index = (gprim, fc, j)
+            off, width, height = self._mip_off[index], self._mip_w[index], self._mip_h[index]
+            x = frac_u * width - 0.5
+            x0 = np.floor(x)
+            left = x0.astype(np.int64) % width
+            ints[..., 1 + 4 * slot] = width
+            ints[..., 2 + 4 * slot] = off + left
+            ints[..., 3 + 4 * slot] = off + (left + 1) % width
+            ints[..., 4 + 4 * slot] = height * reps - 1
+            floats[..., 2 * slot] = x - x0
+            floats[..., 2 * slot + 1] = height / th
+        floats[..., 4] = t
+        ints[~filtered] = 0
+        floats[~filtered] = 0.0
+        fill_i = np.zeros((1, FILTER_INTS), np.int32)
+        fill_f = np.zeros((1, FILTER_FLOATS), np.float32)
+        return (np.ascontiguousarray(np.concatenate(
+                    [ints.reshape(-1, FILTER_INTS).astype(np.int32), fill_i])),
+                np.ascontiguousarray(np.concatenate(
+                    [floats.reshape(-1, FILTER_FLOATS).astype(np.float32), fill_f])))
+
+    def _paint_numpy(self, pieces, filters, run_index, run_lengths, w, h):
         """image (atlas texels) and depth (W, H) of the runs, in numpy."""
         depth_a, depth_b, v0, v1, base, tw = (np.take(x, run_index) for x in pieces)
 
@@ -575,9 +701,61 @@ class RayCamera:
         ty += per_pixel(v1) * self._slope_row
         index = per_pixel(base)
         index += ty.astype(np.int32) * per_pixel(tw)
-        return np.take(self._atlas, index, axis=0), depth
+        image = np.take(self._atlas, index, axis=0)
+        if filters is not None:
+            self._filter_numpy(image, ty, filters, run_index, run_lengths)
+        return image, depth
 
-    def _paint(self, run_index, run_lengths, pieces, w, h):
+    def _filter_numpy(self, image, ty, filters, run_index, run_lengths):
+        """Overwrite the filtered pieces' pixels of ``image`` (W, H) with their trilinear
+        samples: raycam_kernel.c's arithmetic in float32, operation for operation."""
+        ints, floats = filters
+        chosen = ints[run_index, 0] != 0
+        if not chosen.any():
+            return
+        starts = (np.cumsum(run_lengths) - run_lengths)[chosen]
+        lengths = run_lengths[chosen]
+        # the pixels of the chosen runs (flat, column-major) and their pieces
+        pix = np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) \
+            + np.arange(int(lengths.sum()))
+        piece = np.repeat(run_index[chosen], lengths)
+        fi, ff = ints[piece].astype(np.int64), floats[piece]
+        y_level0 = ty.ravel()[pix]
+        f32 = np.float32
+        if self.channels == 1:
+            texels = self._atlas.astype(np.float32)[:, None]
+        else:
+            texels = self._atlas.view(np.uint8).reshape(-1, 4)[:, :3].astype(np.float32)
+
+        def level(slot):
+            width, left, right, last = (fi[:, 1 + 4 * slot + m] for m in range(4))
+            weight_x, scale = ff[:, 2 * slot], ff[:, 2 * slot + 1]
+            y = y_level0 * scale
+            y = y - f32(0.5)
+            floor_y = np.floor(y)
+            weight_y = (y - floor_y)[:, None]
+            row = floor_y.astype(np.int64)
+            r0, r1 = np.clip(row, 0, last) * width, np.clip(row + 1, 0, last) * width
+            a, b = texels[left + r0], texels[right + r0]
+            c, d = texels[left + r1], texels[right + r1]
+            wx = weight_x[:, None]
+            top = a + wx * (b - a)
+            bottom = c + wx * (d - c)
+            return top + weight_y * (bottom - top)
+
+        value = level(0)
+        t = ff[:, 4]
+        two = t != 0
+        if two.any():
+            fi, ff, y_level0 = fi[two], ff[two], y_level0[two]
+            upper = level(1)
+            tt = t[two][:, None]
+            value[two] = value[two] + tt * (upper - value[two])
+        out = np.minimum(value + f32(0.5), f32(255.0)).astype(np.uint8)
+        flat = image.reshape(-1)
+        flat[pix] = out[:, 0] if self.channels == 1 else pack_rgb(out)
+
+    def _paint(self, run_index, run_lengths, pieces, filters, w, h):
         """The same with the C kernel (raycam_kernel.c); None when it refuses (an index
         outside the atlas: numpy then raises as it always did)."""
         fn = _paint_kernel()
@@ -592,10 +770,12 @@ class RayCamera:
         image, depth = self._buffers
         inv, slope = self._inv_slope_row, self._slope_row
         ptr = [a.ctypes.data for a in pieces]
+        filt = (None, None) if filters is None else (filters[0].ctypes.data,
+                                                     filters[1].ctypes.data)
         status = fn(run_index.ctypes.data, run_lengths.ctypes.data, run_index.size, *ptr,
                     inv.ctypes.data, slope.ctypes.data, w, h, self._atlas.ctypes.data,
                     self._atlas.size, self._atlas.dtype.itemsize, image.ctypes.data,
-                    depth.ctypes.data)
+                    depth.ctypes.data, *filt)
         return (image, depth) if status == 0 else None
 
     def _cylinder_sides(self, image, runs, side, gprim, sv, px, py, ez):
@@ -694,7 +874,7 @@ def _paint_kernel():
     i64 = ctypes.c_int64
     return ckernel.load(KERNEL_SOURCE, "paint_runs", ctypes.c_int,
                         [p, p, i64, p, p, p, p, p, p, p, p, i64, i64, p, i64, ctypes.c_int,
-                         p, p])
+                         p, p, p, p])
 
 
 def pybullet_principal_point(camera):
