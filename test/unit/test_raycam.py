@@ -82,7 +82,9 @@ class Pair:
         self.client = pybullet.connect(pybullet.DIRECT)
         build_world(self.client, self.world, cache_dir)
         self.pybullet = PyBulletCamera(self.client, self.camera)
-        self.raycast = raycam.RayCamera(self.world, self.camera)
+        # TinyRenderer samples nearest-texel: so does raycam's nearest filter (the trilinear
+        # default is checked against supersampled TinyRenderer in test_texture_filter)
+        self.raycast = raycam.RayCamera(self.world, self.camera, texture_filter="nearest")
 
     def render(self, eye, yaw, pitch=0.0):
         """((rgb, depth) of raycam, (rgb, depth) of PyBullet)."""
@@ -283,17 +285,18 @@ def test_simulation_builds_its_camera_on_the_first_frame(monkeypatch, tmp_path):
         sim.close()
 
 
+@pytest.mark.parametrize("texture_filter", raycam.TEXTURE_FILTERS)
 @pytest.mark.parametrize("world_file", ["rooms.world", "trap.world", "empty.world"])
-def test_the_c_kernel_paints_the_numpy_version_bit_for_bit(world_file):
+def test_the_c_kernel_paints_the_numpy_version_bit_for_bit(world_file, texture_filter):
     """raycam_kernel.c is the per-pixel stage of the numpy renderer: the same image and
     depth to the bit (also NaN where nothing is drawn), with cylinders, pitch and the
     ground only."""
     world = load_world(os.path.join(ROOT, "worlds", world_file))
     camera = CameraModel(640, 480, 1.047, 0.1, 20.0)
-    fast = raycam.RayCamera(world, camera)
+    fast = raycam.RayCamera(world, camera, texture_filter=texture_filter)
     if not fast.use_kernel:
         pytest.skip("no C compiler: the numpy version is the only one")
-    slow = raycam.RayCamera(world, camera, use_kernel=False)
+    slow = raycam.RayCamera(world, camera, use_kernel=False, texture_filter=texture_filter)
     rng = np.random.default_rng(11)
     drawn = 0
     for k in range(16):                # eye above the cylinders' and walls' tops too:

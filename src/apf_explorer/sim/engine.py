@@ -53,6 +53,7 @@ class Simulation:
             self.camera_fallback = raycam.unsupported(world)
             if self.camera_fallback is None:
                 self.camera_renderer = "raycast"
+        self.texture_filter = config.texture_filter
         self._drawer = None              # made on the first render(): a node rendering in
                                          # a second process (camera_process) never needs it
         self.raycaster = None
@@ -143,7 +144,8 @@ class Simulation:
         """(rgb HxWx3 uint8, depth HxW float32 [m], NaN where nothing is drawn) from the
         camera link, in this process, with ``camera_renderer`` (raycast or pybullet)."""
         if self._drawer is None:
-            self._drawer = (raycam.RayCamera(self.world, self.camera)
+            self._drawer = (raycam.RayCamera(self.world, self.camera,
+                                             texture_filter=self.texture_filter)
                             if self.camera_renderer == "raycast"
                             else PyBulletCamera(self.client, self.camera))
         return self._drawer.render_view(*self.camera_pose())

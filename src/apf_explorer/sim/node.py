@@ -123,6 +123,8 @@ class SimNode:
             camera_far=P.positive(get, "~camera_far", 20.0),
             camera_renderer=P.checked(get, "~camera_renderer", "raycast", str,
                                       choices=("raycast", "pybullet")),
+            texture_filter=P.checked(get, "~texture_filter", "trilinear", str,
+                                     choices=("nearest", "trilinear")),
         )
         if cfg.lidar_angle_max <= cfg.lidar_angle_min:
             raise P.ParamError("parameters lidar_angle_min/max: expected angle_min < angle_max")
@@ -163,7 +165,8 @@ class SimNode:
         if camera_process:
             from apf_explorer.sim.renderer import RenderProcess
             self.renderer = RenderProcess(self.world_path, None, self.sim.camera,
-                                          self.sim.camera_renderer)
+                                          self.sim.camera_renderer,
+                                          texture_filter=cfg.texture_filter)
         self._frame_deadline = 0.0       # [s sim] publish the frame in flight by then
         self._frame_stats = [0, 0.0, 0.0]   # frames, sum and max of (publication - stamp) [s sim]
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}

@@ -77,7 +77,8 @@ class PyBulletCamera:
         return np.ascontiguousarray(rgba[:, :, :3]), pybullet_depth(cam, zbuf)
 
 
-def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, far, shm_name):
+def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, far, shm_name,
+                 texture_filter="trilinear"):
     from apf_explorer.sim import sdf
     from apf_explorer.sim.sensors import CameraModel
     cam = CameraModel(width, height, hfov, near, far)
@@ -85,7 +86,7 @@ def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, f
     client = None
     if kind == "raycast":                  # numpy: no PyBullet client in this process
         from apf_explorer.sim.raycam import RayCamera
-        drawer = RayCamera(world, cam)
+        drawer = RayCamera(world, cam, texture_filter=texture_filter)
     else:
         import pybullet as pb
         from apf_explorer.sim import world as world_builder
@@ -116,10 +117,12 @@ def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, f
 class RenderProcess:
     """Asynchronous camera rendering in a child process (one frame in flight at a time).
 
-    kind: 'raycast' (the world must be one raycam supports) or 'pybullet'.
+    kind: 'raycast' (the world must be one raycam supports) or 'pybullet';
+    texture_filter: raycast's (raycam.TEXTURE_FILTERS).
     """
 
-    def __init__(self, world_path, cache_dir, camera, kind="pybullet", start_timeout=60.0):
+    def __init__(self, world_path, cache_dir, camera, kind="pybullet", start_timeout=60.0,
+                 texture_filter="trilinear"):
         if kind not in RENDERERS:
             raise ValueError("renderer %r: expected one of %s" % (kind, ", ".join(RENDERERS)))
         self.camera, self.kind = camera, kind
@@ -133,7 +136,7 @@ class RenderProcess:
         self._proc = ctx.Process(target=_render_loop, daemon=True, name="apf_renderer",
                                  args=(child, kind, world_path, cache_dir, camera.width,
                                        camera.height, camera.hfov, camera.near, camera.far,
-                                       self._shm.name))
+                                       self._shm.name, texture_filter))
         self._proc.start()
         child.close()
         if not self._conn.poll(start_timeout) or self._conn.recv() != "ready":
