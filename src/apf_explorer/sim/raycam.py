@@ -338,6 +338,7 @@ class RayCamera:
         self._mip_h = np.ones((k, N_FACES, MAX_MIP_LEVELS), np.int64)
         self._mip_n = np.zeros((k, N_FACES), np.int64)
         self._mip_reps = np.ones((k, N_FACES), np.int64)
+        self._mip_one_level = np.zeros((k, N_FACES), bool)   # the nearest level only
         for i, placed in enumerate(boxes):
             self._add_box(i, placed, ground_z, atlas)
         for j, placed in enumerate(cyls):
@@ -409,6 +410,10 @@ class RayCamera:
                 self._mip_off[i, f, :n], self._mip_w[i, f, :n], self._mip_h[i, f, :n] = \
                     np.array(chain).T
                 self._mip_n[i, f], self._mip_reps[i, f] = n, reps
+                # the wall tiles (most of the image, low contrast): bilinear on the nearest
+                # level (GL_LINEAR_MIPMAP_NEAREST), half the taps; plates and image files
+                # trilinear
+                self._mip_one_level[i, f] = spec.mapping == "tile"
             self._ku[i, f], self._kv[i, f] = ku, kv
             self._toff[i, f], self._tw[i, f], self._th[i, f] = offset, width, height
             if f < 4 and kv[3] != 0.0:
@@ -637,56 +642,50 @@ class RayCamera:
         floats [weight of the right column_j, rows per level-0 row_j] for j = 0, 1, the
               weight t of level 1, and three spare 0.
         """
-        if not filtered.any():
+        sel = np.flatnonzero(filtered.ravel())
+        if not sel.size:
             return None
-        fx = self.camera.fx
+        # the filtered pieces only, flat
+        gp, f = gprim.ravel()[sel], fc.ravel()[sel]
+        col = sel // filtered.shape[1]
+        s_in, u, v1 = sv.ravel()[sel], u.ravel()[sel], v1.ravel()[sel]
         # the columns' directions change by (ddx, ddy) per column (linear in the column)
         ddx = (dx[-1] - dx[0]) / max(dx.size - 1, 1)
         ddy = (dy[-1] - dy[0]) / max(dy.size - 1, 1)
-        edge = np.where(filtered, fc, 0).clip(0, 3)
-        box = np.where(filtered, gprim, 0)
-        normal = self._edge_n[box, edge]                               # (W, P, 2)
+        cdx, cdy = dx[col], dy[col]
+        normal = self._edge_n[gp, f]                                   # (n, 2)
         with np.errstate(divide="ignore", invalid="ignore"):
-            n_dir = normal[..., 0] * dx[:, None] + normal[..., 1] * dy[:, None]
-            n_ddir = normal[..., 0] * ddx + normal[..., 1] * ddy
-            dpx = sv * (ddx - dx[:, None] * n_ddir / n_dir)
-            dpy = sv * (ddy - dy[:, None] * n_ddir / n_dir)
-            ku = self._ku[gprim, fc]
-            th = self._th[gprim, fc]
-            du = np.abs((ku[..., 1] * dpx + ku[..., 2] * dpy) * self._tw[gprim, fc])
+            ratio = (normal[:, 0] * ddx + normal[:, 1] * ddy) \
+                / (normal[:, 0] * cdx + normal[:, 1] * cdy)
+            ku = self._ku[gp, f]
+            du = np.abs((ku[:, 1] * (ddx - cdx * ratio) + ku[:, 2] * (ddy - cdy * ratio))
+                        * s_in * self._tw[gp, f])
             rho = np.maximum(du, np.abs(v1) / self.fy)
-            rho = np.where(filtered & np.isfinite(rho), rho, 1.0)
-        n_levels = np.maximum(self._mip_n[gprim, fc], 1)
+            rho = np.where(np.isfinite(rho), rho, 1.0)
+        n_levels = self._mip_n[gp, f]
         lod = np.minimum(np.log2(np.maximum(rho, 1.0)), n_levels - 1.0)
+        lod = np.where(self._mip_one_level[gp, f], np.round(lod), lod)
         j0 = np.floor(lod).astype(np.int64)
         t = lod - j0
         j1 = np.minimum(j0 + 1, n_levels - 1)
-        ints = np.zeros(filtered.shape + (FILTER_INTS,), np.int64)
-        floats = np.zeros(filtered.shape + (FILTER_FLOATS,), np.float64)
-        ints[..., 0] = filtered
+        ints = np.zeros((filtered.size + 1, FILTER_INTS), np.int32)
+        floats = np.zeros((filtered.size + 1, FILTER_FLOATS), np.float32)
+        ints[sel, 0] = 1
         frac_u = u - np.floor(u)
-        reps = self._mip_reps[gprim, fc]
+        reps, th = self._mip_reps[gp, f], self._th[gp, f]
         for slot, j in enumerate((j0, j1)):
-            index = (gprim, fc, j)
-            off, width, height = self._mip_off[index], self._mip_w[index], self._mip_h[index]
+            off, width, height = (a[gp, f, j] for a in (self._mip_off, self._mip_w, self._mip_h))
             x = frac_u * width - 0.5
             x0 = np.floor(x)
             left = x0.astype(np.int64) % width
-            ints[..., 1 + 4 * slot] = width
-            ints[..., 2 + 4 * slot] = off + left
-            ints[..., 3 + 4 * slot] = off + (left + 1) % width
-            ints[..., 4 + 4 * slot] = height * reps - 1
-            floats[..., 2 * slot] = x - x0
-            floats[..., 2 * slot + 1] = height / th
-        floats[..., 4] = t
-        ints[~filtered] = 0
-        floats[~filtered] = 0.0
-        fill_i = np.zeros((1, FILTER_INTS), np.int32)
-        fill_f = np.zeros((1, FILTER_FLOATS), np.float32)
-        return (np.ascontiguousarray(np.concatenate(
-                    [ints.reshape(-1, FILTER_INTS).astype(np.int32), fill_i])),
-                np.ascontiguousarray(np.concatenate(
-                    [floats.reshape(-1, FILTER_FLOATS).astype(np.float32), fill_f])))
+            ints[sel, 1 + 4 * slot] = width
+            ints[sel, 2 + 4 * slot] = off + left
+            ints[sel, 3 + 4 * slot] = off + (left + 1) % width
+            ints[sel, 4 + 4 * slot] = height * reps - 1
+            floats[sel, 2 * slot] = x - x0
+            floats[sel, 2 * slot + 1] = height / th
+        floats[sel, 4] = t
+        return ints, floats
 
     def _paint_numpy(self, pieces, filters, run_index, run_lengths, w, h):
         """image (atlas texels) and depth (W, H) of the runs, in numpy."""

@@ -20,45 +20,85 @@
  *   value = v_0 (+ t (v_1 - v_0)), image = (uint8) min(value + 0.5, 255) per channel
  * (esize 1: grey; esize 4: R, G, B packed with alpha 255).
  */
-#include <math.h>
 #include <stdint.h>
 #include <string.h>
 
 #define FILTER_INTS 10
 #define FILTER_FLOATS 8
 
-/* One mip level's bilinear sample of channel ch (esize 1 or 4), or -1 outside. */
-static inline int sample_level(const int32_t *q, const float *g, int slot, float ty,
-                               const void *atlas, int64_t atlas_len, int esize,
-                               float out[3])
+/* floor() of a float within the int32 range, as floorf (no libm call). */
+static inline float floor_f(float y)
 {
-    const int64_t width = q[1 + 4 * slot], left = q[2 + 4 * slot];
-    const int64_t right = q[3 + 4 * slot], last = q[4 + 4 * slot];
-    const float wx = g[2 * slot], scale = g[2 * slot + 1];
-    float y = ty * scale;
+    const float t = (float)(int32_t)y;
+    return t > y ? t - 1.0f : t;
+}
+
+/* One level's parameters, read once per run; the run's texel indices checked once
+ * (rows are clamped to 0..last, so every index lies between lo and hi). */
+typedef struct {
+    int64_t width, left, right, last;
+    float wx, scale;
+} level_t;
+
+static inline int load_level(const int32_t *q, const float *g, int slot, int64_t atlas_len,
+                             level_t *l)
+{
+    l->width = q[1 + 4 * slot];
+    l->left = q[2 + 4 * slot];
+    l->right = q[3 + 4 * slot];
+    l->last = q[4 + 4 * slot];
+    l->wx = g[2 * slot];
+    l->scale = g[2 * slot + 1];
+    const int64_t lo = l->left < l->right ? l->left : l->right;
+    const int64_t hi = (l->left > l->right ? l->left : l->right) + l->last * l->width;
+    return (l->last < 0 || lo < 0 || hi >= atlas_len) ? -1 : 0;
+}
+
+/* The two rows' offsets and the row weight of level l at level-0 texel row ty. */
+static inline float rows_of(const level_t *l, float ty, int64_t *r0, int64_t *r1)
+{
+    float y = ty * l->scale;
     y = y - 0.5f;
-    const float fl = floorf(y);
-    const float wy = y - fl;
+    const float fl = floor_f(y);
     const int64_t row = (int64_t)fl;
-    int64_t r0 = row < 0 ? 0 : (row > last ? last : row);
-    int64_t r1 = row + 1 < 0 ? 0 : (row + 1 > last ? last : row + 1);
-    r0 *= width;
-    r1 *= width;
-    const int64_t i[4] = {left + r0, right + r0, left + r1, right + r1};
-    for (int m = 0; m < 4; m++)
-        if (i[m] < 0 || i[m] >= atlas_len)
-            return -1;
-    const int channels = esize == 1 ? 1 : 3;
-    for (int ch = 0; ch < channels; ch++) {
-        float t[4];
-        for (int m = 0; m < 4; m++)
-            t[m] = esize == 1 ? (float)((const uint8_t *)atlas)[i[m]]
-                              : (float)((((const uint32_t *)atlas)[i[m]] >> (8 * ch)) & 0xFFu);
-        const float top = t[0] + wx * (t[1] - t[0]);
-        const float bottom = t[2] + wx * (t[3] - t[2]);
+    const int64_t a = row < 0 ? 0 : (row > l->last ? l->last : row);
+    const int64_t b = row + 1 < 0 ? 0 : (row + 1 > l->last ? l->last : row + 1);
+    *r0 = a * l->width;
+    *r1 = b * l->width;
+    return y - fl;
+}
+
+static inline float bilinear_grey(const uint8_t *atlas, const level_t *l, float ty)
+{
+    int64_t r0, r1;
+    const float wy = rows_of(l, ty, &r0, &r1);
+    const float a = (float)atlas[l->left + r0], b = (float)atlas[l->right + r0];
+    const float c = (float)atlas[l->left + r1], d = (float)atlas[l->right + r1];
+    const float top = a + l->wx * (b - a);
+    const float bottom = c + l->wx * (d - c);
+    return top + wy * (bottom - top);
+}
+
+static inline void bilinear_rgb(const uint32_t *atlas, const level_t *l, float ty, float out[3])
+{
+    int64_t r0, r1;
+    const float wy = rows_of(l, ty, &r0, &r1);
+    const uint32_t pa = atlas[l->left + r0], pb = atlas[l->right + r0];
+    const uint32_t pc = atlas[l->left + r1], pd = atlas[l->right + r1];
+    for (int ch = 0; ch < 3; ch++) {
+        const int sh = 8 * ch;
+        const float a = (float)((pa >> sh) & 0xFFu), b = (float)((pb >> sh) & 0xFFu);
+        const float c = (float)((pc >> sh) & 0xFFu), d = (float)((pd >> sh) & 0xFFu);
+        const float top = a + l->wx * (b - a);
+        const float bottom = c + l->wx * (d - c);
         out[ch] = top + wy * (bottom - top);
     }
-    return 0;
+}
+
+static inline uint8_t to_byte(float v)
+{
+    const float o = v + 0.5f;
+    return (uint8_t)(o > 255.0f ? 255.0f : o);
 }
 
 int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_runs,
@@ -87,30 +127,35 @@ int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_r
             const int32_t *q = filt_i + k * FILTER_INTS;
             const float *g = filt_f + k * FILTER_FLOATS;
             const float lt = g[4];
+            level_t l0, l1;
+            if (load_level(q, g, 0, atlas_len, &l0) != 0)
+                return -1;
+            if (lt != 0.0f && load_level(q, g, 1, atlas_len, &l1) != 0)
+                return -1;
             for (int64_t j = 0; j < n; j++, p++) {
                 const float dterm = db * inv_slope_row[row];
                 depth[p] = da + dterm;
                 const float vterm = a1 * slope_row[row];
                 const float ty = a0 + vterm;
-                float v[3], v1[3];
-                if (sample_level(q, g, 0, ty, atlas, atlas_len, esize, v) != 0)
-                    return -1;
-                if (lt != 0.0f) {
-                    if (sample_level(q, g, 1, ty, atlas, atlas_len, esize, v1) != 0)
-                        return -1;
-                    for (int ch = 0; ch < (esize == 1 ? 1 : 3); ch++)
-                        v[ch] = v[ch] + lt * (v1[ch] - v[ch]);
-                }
                 if (esize == 1) {
-                    float o = v[0] + 0.5f;
-                    ((uint8_t *)image)[p] = (uint8_t)(o > 255.0f ? 255.0f : o);
-                } else {
-                    uint32_t px = 0xFF000000u;
-                    for (int ch = 0; ch < 3; ch++) {
-                        float o = v[ch] + 0.5f;
-                        px |= (uint32_t)(uint8_t)(o > 255.0f ? 255.0f : o) << (8 * ch);
+                    const uint8_t *tex = (const uint8_t *)atlas;
+                    float v = bilinear_grey(tex, &l0, ty);
+                    if (lt != 0.0f) {
+                        const float v1 = bilinear_grey(tex, &l1, ty);
+                        v = v + lt * (v1 - v);
                     }
-                    ((uint32_t *)image)[p] = px;
+                    ((uint8_t *)image)[p] = to_byte(v);
+                } else {
+                    const uint32_t *tex = (const uint32_t *)atlas;
+                    float v[3], v1[3];
+                    bilinear_rgb(tex, &l0, ty, v);
+                    if (lt != 0.0f) {
+                        bilinear_rgb(tex, &l1, ty, v1);
+                        for (int ch = 0; ch < 3; ch++)
+                            v[ch] = v[ch] + lt * (v1[ch] - v[ch]);
+                    }
+                    ((uint32_t *)image)[p] = 0xFF000000u | (uint32_t)to_byte(v[0])
+                        | ((uint32_t)to_byte(v[1]) << 8) | ((uint32_t)to_byte(v[2]) << 16);
                 }
                 if (++row == h)
                     row = 0;
