@@ -76,9 +76,11 @@ camera_renderer: raycast   # raycast: numpy, one planar ray per image column (si
                            # the sim falls back to pybullet, with a log line, for a world
                            # of other shapes) | pybullet: TinyRenderer (124-133 ms CPU a frame, loaded)
 texture_filter: trilinear  # raycast's texture sampling: trilinear (mip-mapped bilinear, the
-                           # level from a pixel's texel footprint, as OpenGL's/OGRE's trilinear
-                           # filtering in Gazebo) | nearest (TinyRenderer's nearest texel: the
-                           # pybullet renderer's image, sharper than Gazebo's far away)
+                           # level from a pixel's texel footprint [texels per px], as OpenGL's
+                           # GL_LINEAR_MIPMAP_LINEAR; wall tiles bilinear on the nearest level)
+                           # | nearest (TinyRenderer's nearest texel: the pybullet renderer's
+                           # image; markers read further than with a filtering renderer).
+                           # Extra CPU per frame: bench/camera_cost
 camera_process: false      # true: render in a second process (the other core) while the
                            # simulation runs on; false: in the simulator's loop at the tick
 camera_latency: 0.005      # [s sim] with camera_process: a frame is published exactly this

@@ -8,7 +8,8 @@ What it models
     camera_info, as ER_TINY_RENDERER draws it when this package calls getCameraImage (no
     light arguments, no shadows): ambient, diffuse and specular terms from
     LIGHT_DIRECTION computed in float32 as its C++ does (:func:`shade`), nearest-texel
-    texture lookup repeating outside 0..1, a white background and NaN depth where
+    texture lookup repeating outside 0..1 (``texture_filter='nearest'``; the default
+    'trilinear' filters instead, see below), a white background and NaN depth where
     nothing is drawn, depth in metres along the optical axis. ``pybullet_principal_point``
     reproduces the raw getCameraImage's half-pixel offset instead (see sim/renderer.py).
 
@@ -24,6 +25,23 @@ Method
     face orientation into an atlas at build time, and a pixel is one index computation
     and one gather; cylinder sides and caps are shaded per pixel, with the normal
     pointing from the cylinder's centre as PyBullet's cylinder mesh's vertex normals do.
+
+Texture filtering (``texture_filter='trilinear'``, the default)
+    A filtering renderer (Gazebo's OGRE, any OpenGL one) samples a minified texture from
+    mip levels; TinyRenderer does not (bullet3 examples/TinyRenderer/model.cpp,
+    Model::diffuse: one texel). Each textured vertical face gets a mip chain at build
+    time (each level half the previous, area-averaged, shaded as level 0). Per piece (a
+    face in one column) the level is OpenGL's lambda = log2(rho), rho the larger of the
+    column's and the row's footprint in level-0 texels (the column's from the hit point's
+    derivative on the face's plane; the row's v1 / fy); then per pixel bilinear on the two
+    levels around lambda, blended (GL_LINEAR_MIPMAP_LINEAR), repeating across the face.
+    Wall tiles (most of the image, low contrast) use bilinear on the nearest level only
+    (GL_LINEAR_MIPMAP_NEAREST: half the taps). Not filtered: textured top faces (drawn
+    pixel by pixel, see below) and shape edges (one sample per pixel: no antialiasing).
+    Against TinyRenderer supersampled 8 x 8 and area-averaged, trilinear is nearer than
+    nearest head-on beyond 1 m, about as near off axis, where the isotropic level blurs
+    along the rows (test/unit/test_texture_filter.py). Extra CPU per frame:
+    bench/camera_cost.
 
 Limits
     - Cylinders are exact circles; PyBullet's are prisms of flat facets (vertices about
