@@ -310,7 +310,7 @@ def part_range_and_false(args, settings):
     world = load_world(os.path.join(PKG_DIR, "worlds", "rooms.world"))
     urdf = render_xacro(os.path.join(PKG_DIR, "urdf", "robot.urdf.xacro"))
     with _QuietFds():
-        sim = Simulation(SimConfig(), world, urdf)
+        sim = Simulation(SimConfig(texture_filter=args.texture_filter), world, urdf)
     markers = aruco_markers(world)
     bench = Bench(sim, markers, MarkerDetector(dictionary, marker_size, **det_settings),
                   seed=args.seed)
@@ -506,6 +506,8 @@ def main():
     parser.add_argument("--quick", action="store_true",
                         help="head-on sweeps and one turning point per room only")
     parser.add_argument("--seed", type=int, default=0, help="pose jitter seed")
+    parser.add_argument("--texture-filter", default="trilinear", choices=("nearest", "trilinear"),
+                        help="the camera's texture sampling (config/sim.yaml texture_filter)")
     parser.add_argument("--out", default=os.path.join(RESULTS_DIR, "aruco_range.json"))
     args = parser.parse_args()
     if not 1 <= args.min_hits <= args.frames:

@@ -10,9 +10,96 @@
  *   image = atlas[index]                  (negative indices from the end, as np.take)
  * Returns 0, or -1 at an index outside the atlas (the caller then runs numpy, which
  * raises as before) or when the runs do not cover exactly w * h pixels.
+ *
+ * Trilinear pieces (filt_i non-NULL and filt_i[k * 10] != 0; records written by
+ * RayCamera._filters): the pixel is instead, per mip level l of the one or two the
+ * piece samples (t = filt_f[k * 8 + 4] != 0: two), as RayCamera._filter_numpy,
+ *   y = ty * scale_l;  y = y - 0.5;  row = floor(y), wy = y - row
+ *   rows row, row + 1 clamped to 0..last_l; columns left_l, right_l (atlas offsets)
+ *   top = a + wx (b - a), bottom = c + wx (d - c), v_l = top + wy (bottom - top)
+ *   value = v_0 (+ t (v_1 - v_0)), image = (uint8) min(value + 0.5, 255) per channel
+ * (esize 1: grey; esize 4: R, G, B packed with alpha 255).
  */
 #include <stdint.h>
 #include <string.h>
+
+#define FILTER_INTS 10
+#define FILTER_FLOATS 8
+
+/* floor() of a float within the int32 range, as floorf (no libm call). */
+static inline float floor_f(float y)
+{
+    const float t = (float)(int32_t)y;
+    return t > y ? t - 1.0f : t;
+}
+
+/* One level's parameters, read once per run; the run's texel indices checked once
+ * (rows are clamped to 0..last, so every index lies between lo and hi). */
+typedef struct {
+    int64_t width, left, right, last;
+    float wx, scale;
+} level_t;
+
+static inline int load_level(const int32_t *q, const float *g, int slot, int64_t atlas_len,
+                             level_t *l)
+{
+    l->width = q[1 + 4 * slot];
+    l->left = q[2 + 4 * slot];
+    l->right = q[3 + 4 * slot];
+    l->last = q[4 + 4 * slot];
+    l->wx = g[2 * slot];
+    l->scale = g[2 * slot + 1];
+    const int64_t lo = l->left < l->right ? l->left : l->right;
+    const int64_t hi = (l->left > l->right ? l->left : l->right) + l->last * l->width;
+    return (l->last < 0 || lo < 0 || hi >= atlas_len) ? -1 : 0;
+}
+
+/* The two rows' offsets and the row weight of level l at level-0 texel row ty. */
+static inline float rows_of(const level_t *l, float ty, int64_t *r0, int64_t *r1)
+{
+    float y = ty * l->scale;
+    y = y - 0.5f;
+    const float fl = floor_f(y);
+    const int64_t row = (int64_t)fl;
+    const int64_t a = row < 0 ? 0 : (row > l->last ? l->last : row);
+    const int64_t b = row + 1 < 0 ? 0 : (row + 1 > l->last ? l->last : row + 1);
+    *r0 = a * l->width;
+    *r1 = b * l->width;
+    return y - fl;
+}
+
+static inline float bilinear_grey(const uint8_t *atlas, const level_t *l, float ty)
+{
+    int64_t r0, r1;
+    const float wy = rows_of(l, ty, &r0, &r1);
+    const float a = (float)atlas[l->left + r0], b = (float)atlas[l->right + r0];
+    const float c = (float)atlas[l->left + r1], d = (float)atlas[l->right + r1];
+    const float top = a + l->wx * (b - a);
+    const float bottom = c + l->wx * (d - c);
+    return top + wy * (bottom - top);
+}
+
+static inline void bilinear_rgb(const uint32_t *atlas, const level_t *l, float ty, float out[3])
+{
+    int64_t r0, r1;
+    const float wy = rows_of(l, ty, &r0, &r1);
+    const uint32_t pa = atlas[l->left + r0], pb = atlas[l->right + r0];
+    const uint32_t pc = atlas[l->left + r1], pd = atlas[l->right + r1];
+    for (int ch = 0; ch < 3; ch++) {
+        const int sh = 8 * ch;
+        const float a = (float)((pa >> sh) & 0xFFu), b = (float)((pb >> sh) & 0xFFu);
+        const float c = (float)((pc >> sh) & 0xFFu), d = (float)((pd >> sh) & 0xFFu);
+        const float top = a + l->wx * (b - a);
+        const float bottom = c + l->wx * (d - c);
+        out[ch] = top + wy * (bottom - top);
+    }
+}
+
+static inline uint8_t to_byte(float v)
+{
+    const float o = v + 0.5f;
+    return (uint8_t)(o > 255.0f ? 255.0f : o);
+}
 
 int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_runs,
                const float *depth_a, const float *depth_b,
@@ -21,8 +108,11 @@ int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_r
                const float *inv_slope_row, const float *slope_row,
                int64_t w, int64_t h,
                const void *atlas, int64_t atlas_len, int esize,
-               void *image, float *depth)
+               void *image, float *depth,
+               const int32_t *filt_i, const float *filt_f)
 {
+    if (filt_i != NULL && esize != 1 && esize != 4)
+        return -1;
     const int64_t total = w * h;
     int64_t p = 0;
     int64_t row = 0;
@@ -33,6 +123,45 @@ int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_r
             return -1;
         const float da = depth_a[k], db = depth_b[k], a0 = v0[k], a1 = v1[k];
         const uint32_t b = (uint32_t)base[k], t = (uint32_t)tw[k];
+        if (filt_i != NULL && filt_i[k * FILTER_INTS] != 0) {
+            const int32_t *q = filt_i + k * FILTER_INTS;
+            const float *g = filt_f + k * FILTER_FLOATS;
+            const float lt = g[4];
+            level_t l0, l1;
+            if (load_level(q, g, 0, atlas_len, &l0) != 0)
+                return -1;
+            if (lt != 0.0f && load_level(q, g, 1, atlas_len, &l1) != 0)
+                return -1;
+            for (int64_t j = 0; j < n; j++, p++) {
+                const float dterm = db * inv_slope_row[row];
+                depth[p] = da + dterm;
+                const float vterm = a1 * slope_row[row];
+                const float ty = a0 + vterm;
+                if (esize == 1) {
+                    const uint8_t *tex = (const uint8_t *)atlas;
+                    float v = bilinear_grey(tex, &l0, ty);
+                    if (lt != 0.0f) {
+                        const float v1 = bilinear_grey(tex, &l1, ty);
+                        v = v + lt * (v1 - v);
+                    }
+                    ((uint8_t *)image)[p] = to_byte(v);
+                } else {
+                    const uint32_t *tex = (const uint32_t *)atlas;
+                    float v[3], v1[3];
+                    bilinear_rgb(tex, &l0, ty, v);
+                    if (lt != 0.0f) {
+                        bilinear_rgb(tex, &l1, ty, v1);
+                        for (int ch = 0; ch < 3; ch++)
+                            v[ch] = v[ch] + lt * (v1[ch] - v[ch]);
+                    }
+                    ((uint32_t *)image)[p] = 0xFF000000u | (uint32_t)to_byte(v[0])
+                        | ((uint32_t)to_byte(v[1]) << 8) | ((uint32_t)to_byte(v[2]) << 16);
+                }
+                if (++row == h)
+                    row = 0;
+            }
+            continue;
+        }
         for (int64_t j = 0; j < n; j++, p++) {
             const float dterm = db * inv_slope_row[row];
             depth[p] = da + dterm;
