@@ -68,7 +68,7 @@ test-integration: setup
 # Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
 # goal does not stop the others, the target fails at the end. The Monte-Carlo run here is
 # short (3 worlds + 1 trap); `make montecarlo` runs the README's 20 worlds + 2 traps.
-BENCHES := mission rtf rates aruco_range map_accuracy "montecarlo 3 --trap 1"
+BENCHES := mission rtf census rates aruco_range camera_cost map_accuracy "montecarlo 3 --trap 1"
 
 bench: setup
 	@source $(ROOT)/env.sh && failed=""; \
