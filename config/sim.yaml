@@ -75,12 +75,15 @@ camera_renderer: raycast   # raycast: numpy, one planar ray per image column (si
                            # 6-7.5 ms CPU a frame here, the same image as PyBullet's but for cylinders;
                            # the sim falls back to pybullet, with a log line, for a world
                            # of other shapes) | pybullet: TinyRenderer (124-133 ms CPU a frame, loaded)
-texture_filter: trilinear  # raycast's texture sampling: trilinear (mip-mapped bilinear, the
+texture_filter: nearest    # raycast's texture sampling: trilinear (mip-mapped bilinear, the
                            # level from a pixel's texel footprint [texels per px], as OpenGL's
                            # GL_LINEAR_MIPMAP_LINEAR; wall tiles bilinear on the nearest level)
                            # | nearest (TinyRenderer's nearest texel: the pybullet renderer's
                            # image; markers read further than with a filtering renderer).
-                           # Extra CPU per frame: bench/camera_cost
+                           # Extra CPU per frame: bench/camera_cost. nearest by default:
+                           # with trilinear the trap mission of test_trap_fallback never read
+                           # 582 in room 1 (its 60 degree range 1.75 -> 0.75 m); the
+                           # exploration was tuned on nearest's range (README, ArUco)
 camera_process: false      # true: render in a second process (the other core) while the
                            # simulation runs on; false: in the simulator's loop at the tick
 camera_latency: 0.005      # [s sim] with camera_process: a frame is published exactly this

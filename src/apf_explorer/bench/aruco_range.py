@@ -506,7 +506,7 @@ def main():
     parser.add_argument("--quick", action="store_true",
                         help="head-on sweeps and one turning point per room only")
     parser.add_argument("--seed", type=int, default=0, help="pose jitter seed")
-    parser.add_argument("--texture-filter", default="trilinear", choices=("nearest", "trilinear"),
+    parser.add_argument("--texture-filter", default="nearest", choices=("nearest", "trilinear"),
                         help="the camera's texture sampling (config/sim.yaml texture_filter)")
     parser.add_argument("--out", default=os.path.join(RESULTS_DIR, "aruco_range.json"))
     args = parser.parse_args()

@@ -40,16 +40,16 @@ import threading
 
 import numpy as np
 import rospy
-import tf2_ros
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap, GetMapResponse
 from std_msgs.msg import Float64
+from tf2_msgs.msg import TFMessage
 
 from apf_explorer import inputcheck, params
 from apf_explorer.errors import run_main
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
-from apf_explorer.simrate import request_rates
+from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError, yaw_of as rotation_yaw
@@ -256,7 +256,11 @@ class SlamGmapping(object):
             request_rates({'/tf': cfg['tf_rate']})
         self.tf_listener = RawTfListener(self.tf_cache, 'slam_gmapping', self._tf_due,
                                          self.warn_period)
-        self.tf_broadcaster = tf2_ros.TransformBroadcaster()
+        # map -> odom on /tf from the publishing thread (simrate.synchronous_publisher, as
+        # the odometry's tf): a subscriber that asked for fewer (the navigation: 5 Hz, it
+        # reads map -> odom with each map) gets that rate; tf2_ros's broadcaster would
+        # hand every message to a thread per subscriber and send all of them
+        self._tf_pub = synchronous_publisher('/tf', TFMessage)
         self.map_pub = rospy.Publisher('map', OccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
         self.entropy_pub = rospy.Publisher('~entropy', Float64, queue_size=1)
@@ -310,7 +314,8 @@ class SlamGmapping(object):
             if last is not None and now < last:
                 last = None                      # simulated time jumped back
             if last is None or (now - last).to_sec() >= period - 1e-9:
-                self.tf_broadcaster.sendTransform(self._transform_msg(now + delay))
+                tf = self._transform_msg(now + delay)
+                self._tf_pub.publish(TFMessage(transforms=[tf]))
                 last = now
                 self._tf_next = now.to_sec() + period
             elif self._tf_next is None:

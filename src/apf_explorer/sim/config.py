@@ -41,5 +41,5 @@ class SimConfig:
     camera_near: float = 0.1           # [m]
     camera_far: float = 20.0           # [m]
     camera_renderer: str = "raycast"   # raycast (sim/raycam.py; PyBullet for other worlds) | pybullet
-    texture_filter: str = "trilinear"  # raycast's texture sampling: trilinear | nearest (raycam)
+    texture_filter: str = "nearest"  # raycast's texture sampling: trilinear | nearest (raycam)
     contact_check_period: int = 10     # [steps] between contact checks

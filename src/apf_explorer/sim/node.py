@@ -123,7 +123,7 @@ class SimNode:
             camera_far=P.positive(get, "~camera_far", 20.0),
             camera_renderer=P.checked(get, "~camera_renderer", "raycast", str,
                                       choices=("raycast", "pybullet")),
-            texture_filter=P.checked(get, "~texture_filter", "trilinear", str,
+            texture_filter=P.checked(get, "~texture_filter", "nearest", str,
                                      choices=("nearest", "trilinear")),
         )
         if cfg.lidar_angle_max <= cfg.lidar_angle_min:

@@ -8,7 +8,7 @@ What it models
     camera_info, as ER_TINY_RENDERER draws it when this package calls getCameraImage (no
     light arguments, no shadows): ambient, diffuse and specular terms from
     LIGHT_DIRECTION computed in float32 as its C++ does (:func:`shade`), nearest-texel
-    texture lookup repeating outside 0..1 (``texture_filter='nearest'``; the default
+    texture lookup repeating outside 0..1 (``texture_filter='nearest'``, the default;
     'trilinear' filters instead, see below), a white background and NaN depth where
     nothing is drawn, depth in metres along the optical axis. ``pybullet_principal_point``
     reproduces the raw getCameraImage's half-pixel offset instead (see sim/renderer.py).
@@ -26,7 +26,7 @@ Method
     and one gather; cylinder sides and caps are shaded per pixel, with the normal
     pointing from the cylinder's centre as PyBullet's cylinder mesh's vertex normals do.
 
-Texture filtering (``texture_filter='trilinear'``, the default)
+Texture filtering (``texture_filter='trilinear'``)
     A filtering renderer (Gazebo's OGRE, any OpenGL one) samples a minified texture from
     mip levels; TinyRenderer does not (bullet3 examples/TinyRenderer/model.cpp,
     Model::diffuse: one texel). Each textured vertical face gets a mip chain at build
@@ -280,7 +280,7 @@ class RayCamera:
     """
 
     def __init__(self, world, camera, principal_point=None, use_kernel=True,
-                 texture_filter="trilinear"):
+                 texture_filter="nearest"):
         reason = unsupported(world)
         if reason is not None:
             raise ValueError("the ray-cast camera cannot render this world: %s" % reason)

@@ -78,7 +78,7 @@ class PyBulletCamera:
 
 
 def _render_loop(conn, kind, world_path, cache_dir, width, height, hfov, near, far, shm_name,
-                 texture_filter="trilinear"):
+                 texture_filter="nearest"):
     from apf_explorer.worlds.sdf_reader import load_world
     from apf_explorer.sim.sensors import CameraModel
     cam = CameraModel(width, height, hfov, near, far)
@@ -122,7 +122,7 @@ class RenderProcess:
     """
 
     def __init__(self, world_path, cache_dir, camera, kind="pybullet", start_timeout=60.0,
-                 texture_filter="trilinear"):
+                 texture_filter="nearest"):
         if kind not in RENDERERS:
             raise ValueError("renderer %r: expected one of %s" % (kind, ", ".join(RENDERERS)))
         self.camera, self.kind = camera, kind

@@ -227,14 +227,16 @@ class RosEnv:
         self.procs.append(proc)
         return proc
 
-    def launch(self, launch_file, package="apf_explorer", log_name=None, **args):
+    def launch(self, launch_file, package="apf_explorer", log_name=None, *, forget_time=True,
+               **args):
         """Start ``roslaunch package launch_file name:=value ...``; returns the Popen.
 
         A launch that starts a simulator (:data:`SIM_LAUNCHES`) first sets this process's
         simulated time back to 0 if it runs rospy: until the new simulator's first /clock
         its time would stay where the previous one left it, and a wait for "simulated
-        time >= t" would be over before the new run began."""
-        if launch_file in SIM_LAUNCHES:
+        time >= t" would be over before the new run began (``forget_time=False`` keeps
+        it: bench/connections --keep-time shows that case)."""
+        if forget_time and launch_file in SIM_LAUNCHES:
             forget_sim_time()
         cmd = ["roslaunch", package, launch_file] + ["%s:=%s" % kv for kv in args.items()]
         return self._spawn(cmd, log_name or "%s.log" % launch_file.replace("/", "_"))

@@ -50,3 +50,13 @@ def test_rates_over_the_window_and_per_node_sums():
     assert [r[1] for r in rows] == ['/diff_wheels/vel', '/odom']
     text = census.format_census(rows, 2.0, 1.0, 1.0)
     assert '300 messages per simulated second' in text and '/sim -> /odometry' in text
+
+
+def test_connections_bench_judges_silent_subscribers_and_an_early_wait():
+    from apf_explorer.bench import connections
+    ok = {'/clock': [5, 5], '/scan': [3, 4]}
+    assert connections.judge(ok, 0.01, 0.0) == []
+    bad = connections.judge({'/clock': [5, 5], '/scan': [3, 0]}, 0.01, 0.0)
+    assert bad == ['/scan (subscriber 1): no message']
+    early = connections.judge({'/clock': [0, 0]}, None, 7.5)
+    assert len(early) == 3 and 'time was 7.50 s' in early[-1]
