@@ -24,6 +24,7 @@ import sys
 import time
 
 from apf_explorer.errors import ArgumentParser, UserError, node_errors, run_main
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.jsonio import write_json
 from apf_explorer.testing.rosenv import RosEnv
 
@@ -96,7 +97,8 @@ def run_demo(real_time_factor, world):
         gt = [(m.pose.pose.position.x, m.pose.pose.position.y)
               for m in logs["/ground_truth/odom"].messages()]
         last = logs["/ground_truth/odom"].last
-        yaw = 2 * math.atan2(last.pose.pose.orientation.z, last.pose.pose.orientation.w)
+        q = last.pose.pose.orientation
+        yaw = quaternion_yaw((q.x, q.y, q.z, q.w))
         print()
         print("Measured over %.2f s of simulated time (%.2f s wall, real-time factor %.2f):"
               % (sim, wall, sim / wall))

@@ -46,8 +46,9 @@ import threading
 import time
 
 from apf_explorer.jsonio import read_json, write_json
+from apf_explorer.package import package_path
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+PKG_DIR = package_path()
 NAV_NODE = "/mobile_navigation_node"
 OK_OUTCOMES = ("found", "not_found")
 NOT_STARTED = "starting"   # the status until the navigation node publishes its first one

@@ -26,8 +26,7 @@ import math
 import threading
 import time
 
-from apf_explorer.transforms import quaternion_multiply as quat_multiply
-from apf_explorer.transforms import quaternion_yaw as yaw_of
+from apf_explorer.geometry import quaternion_multiply as quat_multiply
 
 
 class TfLookupError(Exception):

@@ -94,11 +94,6 @@ def test_save_map_refuses_occ_not_above_free(tmp_path):
         mapfile.save_map(str(tmp_path / "x"), DATA, WIDTH, HEIGHT, 0.05, 0, 0, 0, occ=25, free=25)
 
 
-def test_yaw_of_quaternion():
-    assert mapfile.yaw_of_quaternion(0, 0, 0, 1) == 0.0
-    assert mapfile.yaw_of_quaternion(0, 0, np.sin(0.4), np.cos(0.4)) == pytest.approx(0.8)
-
-
 # -- the command line -------------------------------------------------------------------
 
 

@@ -15,8 +15,8 @@ import yaml
 
 from apf_explorer.mapping import node
 from apf_explorer.mapping.grid import OccupancyGrid, classify_beams
-from apf_explorer.mapping.matcher import (LikelihoodField, Mapper, ScanMatcher, compose,
-                                          gaussian_entropy, inverse, wrap)
+from apf_explorer.geometry import se2_compose, se2_inverse, wrap_angle
+from apf_explorer.mapping.matcher import LikelihoodField, Mapper, ScanMatcher, gaussian_entropy
 from apf_explorer.params import ParamError
 
 RES = 0.05
@@ -79,12 +79,12 @@ def room_map():
 
 def test_se2_helpers():
     a, b = (1.0, 2.0, 0.5), (-0.3, 0.7, -2.0)
-    ab = compose(a, b)
-    back = compose(inverse(a), ab)
+    ab = se2_compose(a, b)
+    back = se2_compose(se2_inverse(a), ab)
     assert back == pytest.approx(b)
-    assert compose(a, inverse(a)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
-    assert wrap(math.pi) == pytest.approx(-math.pi)
-    assert wrap(3 * math.pi + 0.1) == pytest.approx(-math.pi + 0.1)
+    assert se2_compose(a, se2_inverse(a)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert wrap_angle(math.pi) == pytest.approx(-math.pi)
+    assert wrap_angle(3 * math.pi + 0.1) == pytest.approx(-math.pi + 0.1)
 
 
 def test_likelihood_field_measures_to_mean_hit_points():
@@ -115,7 +115,7 @@ def test_matcher_recovers_a_known_offset(room_map, true_pose, offset):
     result = ScanMatcher().match(field, predicted, points)
     assert result.accepted, result
     assert math.hypot(result.pose[0] - true_pose[0], result.pose[1] - true_pose[1]) < 0.01
-    assert abs(wrap(result.pose[2] - true_pose[2])) < math.radians(0.3)
+    assert abs(wrap_angle(result.pose[2] - true_pose[2])) < math.radians(0.3)
     assert result.score > 0.8 > result.initial_score
 
 
@@ -165,15 +165,15 @@ def drive_mapper(matcher, yaw_drift_per_m=0.05):
             if dist < step:
                 break
             heading = math.atan2(dy, dx)
-            turn = wrap(heading - pose[2])
+            turn = wrap_angle(heading - pose[2])
             if abs(turn) > 1e-9:                        # turn on the spot, in 0.05 rad steps
                 dth = max(-0.05, min(0.05, turn))
                 inc = (0.0, 0.0, dth)
             else:
                 inc = (step, 0.0, 0.0)
-            pose = compose(pose, inc)
+            pose = se2_compose(pose, inc)
             # odometry: the same increment, with a yaw error growing with the distance
-            odom = compose(odom, (inc[0], inc[1], inc[2] + yaw_drift_per_m * inc[0]))
+            odom = se2_compose(odom, (inc[0], inc[1], inc[2] + yaw_drift_per_m * inc[0]))
             ranges = raycast(pose, ANGLES, SEGMENTS)
             u = mapper.add_scan(0.0, odom, ranges, 0.1, 30.0, LASER, beam_dirs())
             if u.processed:
@@ -210,7 +210,7 @@ def test_matching_keeps_the_pose_despite_odometry_yaw_drift():
     assert err.max() < 0.03 and yaw_err.max() < math.radians(0.5)
     assert mapper.matched == mapper.processed - 1
     # the correction is what turns odometry into the map pose
-    assert compose(mapper.correction, tuple(odom[-1])) == pytest.approx(tuple(mapped[-1]),
+    assert se2_compose(mapper.correction, tuple(odom[-1])) == pytest.approx(tuple(mapped[-1]),
                                                                          abs=1e-9)
 
 

@@ -12,9 +12,8 @@ import math
 import pytest
 
 from apf_explorer.kinematics import unicycle_to_wheels, wheels_to_unicycle
-from apf_explorer.odometry.integrator import (UNOBSERVED_VARIANCE, OdometryIntegrator,
-                                              mean_angle, rk2_step, wrap_angle,
-                                              yaw_from_quaternion)
+from apf_explorer.geometry import mean_angle, quaternion_yaw, wrap_angle
+from apf_explorer.odometry.integrator import UNOBSERVED_VARIANCE, OdometryIntegrator, rk2_step
 
 ARC_TOL = 1e-6     # [m] see the module docstring
 TS = 0.005         # [s] the report's sample time (200 Hz)
@@ -60,14 +59,14 @@ def test_mean_angle_across_the_seam():
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.5, -2.0, 3.1, -3.1, math.pi / 2])
-def test_yaw_from_quaternion(yaw):
+def test_quaternion_yaw_unnormalised_and_with_roll_pitch(yaw):
     x, y, z, w = quaternion_from_rpy(0.0, 0.0, yaw)
-    assert angle_diff(yaw_from_quaternion(x, y, z, w), yaw) < 1e-12
+    assert angle_diff(quaternion_yaw((x, y, z, w)), yaw) < 1e-12
     # not normalised
-    assert angle_diff(yaw_from_quaternion(2 * x, 2 * y, 2 * z, 2 * w), yaw) < 1e-12
+    assert angle_diff(quaternion_yaw((2 * x, 2 * y, 2 * z, 2 * w)), yaw) < 1e-12
     # roll and pitch do not leak into yaw (ZYX convention)
     x, y, z, w = quaternion_from_rpy(0.05, -0.08, yaw)
-    assert angle_diff(yaw_from_quaternion(x, y, z, w), yaw) < 1e-12
+    assert angle_diff(quaternion_yaw((x, y, z, w)), yaw) < 1e-12
 
 
 def test_rk2_single_step_is_the_chord_scaled_by_sinc():
@@ -367,8 +366,8 @@ class _Recorder(object):
             return
         p = msg.pose.pose
         self.sent.append((msg.header.stamp.to_sec(), p.position.x, p.position.y,
-                          yaw_from_quaternion(p.orientation.x, p.orientation.y,
-                                              p.orientation.z, p.orientation.w),
+                          quaternion_yaw((p.orientation.x, p.orientation.y,
+                                          p.orientation.z, p.orientation.w)),
                           msg.twist.twist.linear.x, msg.twist.twist.angular.z,
                           msg.pose.covariance[0], msg.header.frame_id, msg.child_frame_id))
 

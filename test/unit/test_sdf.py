@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import apf_explorer
-from apf_explorer.transforms import quaternion_from_matrix
+from apf_explorer.geometry import quaternion_from_matrix
 from apf_explorer.viz.world_markers import marker_primitives
 from apf_explorer.worlds.derived import aruco_markers, footprints_2d
 from apf_explorer.worlds.model import WorldError

@@ -48,6 +48,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from apf_explorer.errors import UserError
+from apf_explorer.geometry import quaternion_yaw
 
 RESET_JUMP = 0.5    # [s] a time step backwards larger than this is a simulation reset
 
@@ -144,10 +145,6 @@ def header_stamp(raw):
     return sec + nsec * 1e-9, _skip_string(raw, 12)
 
 
-def _yaw(qx, qy, qz, qw):
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-
-
 def decode_odometry(raw):
     pos = _skip_string(raw, header_stamp(raw)[1])          # child_frame_id
     x, y, z = _D3.unpack_from(raw, pos)
@@ -155,14 +152,14 @@ def decode_odometry(raw):
     twist = pos + 56 + 36 * 8
     v = _D.unpack_from(raw, twist)[0]
     w = _D.unpack_from(raw, twist + 40)[0]
-    return x, y, z, _yaw(qx, qy, qz, qw), v, w
+    return x, y, z, quaternion_yaw((qx, qy, qz, qw)), v, w
 
 
 def decode_imu(raw):
     pos = header_stamp(raw)[1]
     qx, qy, qz, qw = _D4.unpack_from(raw, pos)
     wz = _D.unpack_from(raw, pos + 32 + 72 + 16)[0]
-    return _yaw(qx, qy, qz, qw), wz
+    return quaternion_yaw((qx, qy, qz, qw)), wz
 
 
 def decode_point_stamped(raw):
@@ -229,7 +226,7 @@ def _from_occupancy_grid(msg):
     return {"width": int(info.width), "height": int(info.height),
             "resolution": float(info.resolution),
             "origin": (float(info.origin.position.x), float(info.origin.position.y),
-                       _yaw(q.x, q.y, q.z, q.w)),
+                       quaternion_yaw((q.x, q.y, q.z, q.w))),
             "data": np.asarray(msg.data, dtype=np.int8).copy()}
 
 

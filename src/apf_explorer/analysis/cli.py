@@ -12,22 +12,18 @@ import sys
 import time
 
 from apf_explorer.errors import UserError, run_main
+from apf_explorer.package import PackageNotFound, package_path
 
 PROG = "analyze_bag"
-PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
 
 
 def default_world():
-    """worlds/rooms.world of the source tree, else of the installed package, else ''."""
-    path = os.path.join(PACKAGE_DIR, "worlds", "rooms.world")
-    if os.path.exists(path):
-        return path
+    """worlds/rooms.world of the package (:func:`package_path`), else ''."""
     try:
-        import rospkg
-        return os.path.join(rospkg.RosPack().get_path("apf_explorer"), "worlds", "rooms.world")
-    except Exception:  # noqa: BLE001 - no ROS: no default world
+        path = os.path.join(package_path(), "worlds", "rooms.world")
+    except PackageNotFound:
         return ""
+    return path if os.path.exists(path) else ""
 
 
 def parse_args(argv):

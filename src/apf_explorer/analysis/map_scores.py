@@ -38,10 +38,11 @@ from typing import Optional
 import numpy as np
 
 from apf_explorer.errors import UserError
+from apf_explorer.geometry import wrap_angle
 from apf_explorer.mapping.grid import LIDAR_HEIGHT, rasterize_footprints
+from apf_explorer.package import package_path
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
+PKG_DIR = package_path()
 CONFIG_DIR = os.path.join(PKG_DIR, "config")
 
 TOLERANCE_CELLS = 1           # [cells] "within one cell" of a true surface (issue 15)
@@ -215,7 +216,7 @@ def sample_path(poses, step=PATH_STEP, turn=PATH_TURN):
     keep = [0]
     for k in range(1, len(p)):
         last = p[keep[-1]]
-        dyaw = abs((p[k, 2] - last[2] + math.pi) % (2 * math.pi) - math.pi)
+        dyaw = abs(wrap_angle(p[k, 2] - last[2]))
         if math.hypot(p[k, 0] - last[0], p[k, 1] - last[1]) >= step or dyaw >= turn:
             keep.append(k)
     if keep[-1] != len(p) - 1:

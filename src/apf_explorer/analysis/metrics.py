@@ -6,7 +6,7 @@
   sample (no extrapolation) (Figs. 8 and 18, the position given by eqs. 8-9 against the
   simulator's);
 - :func:`yaw_comparison`: the IMU yaw (the odometry's yaw source, chapter 4.2) against
-  ground truth, both unwrapped, the difference wrapped to (-pi, pi] (Fig. 19);
+  ground truth, both unwrapped, the difference wrapped to [-pi, pi) (Fig. 19);
 - :func:`tracking_error`: the controller's B-point tracking error e = q_local_goal -
   q_robot, eq. (46), its norm (Fig. 20);
 - :func:`topic_rate`: a topic's mean rate in simulated time, (n - 1) / time span;
@@ -19,13 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apf_explorer.geometry import wrap_angle
+
 MOVING_COMMAND = 1e-6    # [rad/s] a wheel command above this counts as moving
-
-
-def wrap_angle(a):
-    """Angle(s) wrapped to (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 def path_length(x, y):
@@ -52,7 +48,7 @@ def interpolate(t_src, v_src, t_query):
 
 
 def interpolate_angle(t_src, angle_src, t_query):
-    """An angle at ``t_query`` (unwrapped, interpolated, wrapped to (-pi, pi])."""
+    """An angle at ``t_query`` (unwrapped, interpolated, wrapped to [-pi, pi))."""
     return wrap_angle(interpolate(t_src, np.unwrap(np.asarray(angle_src, dtype=float)),
                                   t_query))
 
@@ -114,7 +110,7 @@ class YawComparison:
     t: np.ndarray
     yaw: np.ndarray          # [rad] the measured yaw (IMU), unwrapped
     truth: np.ndarray        # [rad] ground truth at t, unwrapped
-    error: np.ndarray        # [rad] yaw - truth wrapped to (-pi, pi]
+    error: np.ndarray        # [rad] yaw - truth wrapped to [-pi, pi)
 
     @property
     def stats(self):

@@ -4,6 +4,7 @@ thin wrapper: :func:`apf_explorer.bench.entry.run`), plus what several share:
 the running stack, the machine's description)."""
 import os
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
+from apf_explorer.package import package_path
+
+PKG_DIR = package_path()
 RESULTS_DIR = os.path.join(PKG_DIR, "bench", "results")   # bench/results/<name>.json

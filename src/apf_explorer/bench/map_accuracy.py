@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from apf_explorer.bench import PKG_DIR, RESULTS_DIR
+from apf_explorer.geometry import quaternion_yaw, wrap_angle
 
 
 MODES = ("imu", "passive")
@@ -56,14 +57,6 @@ ROUTE_ROOMS = [
 # A short loop around the base, between the three cylinders.
 ROUTE_BASE = [(1.6, -1.3), (1.6, 1.4), (-1.6, 1.4), (-1.6, -1.3), (0.0, -1.3), (0.0, 0.0)]
 ROUTES = {"rooms": ROUTE_ROOMS, "base": ROUTE_BASE}
-
-
-def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class Recorder:
@@ -99,7 +92,7 @@ class Recorder:
         p = msg.pose.pose
         with self._lock:
             self.poses[which].append((msg.header.stamp.to_sec(), p.position.x, p.position.y,
-                                      yaw_of(p.orientation)))
+                                      quaternion_yaw((p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))))
 
     def latest(self, which):
         with self._lock:
@@ -152,7 +145,7 @@ def drive(route, recorder, speed=0.5, wall_timeout=1200.0):
         if dist < 0.12:
             k += 1
             continue
-        err = wrap(math.atan2(gy - y, gx - x) - yaw)
+        err = wrap_angle(math.atan2(gy - y, gx - x) - yaw)
         if abs(err) > 0.35:                          # turn on the spot, as the mission does
             v, w = 0.0, math.copysign(min(0.5, max(0.15, 1.5 * abs(err))), err)
         else:
@@ -166,7 +159,7 @@ def pose_errors(poses, truth):
     if not len(poses):
         return {}
     dp = np.hypot(poses[:, 0] - truth[:, 0], poses[:, 1] - truth[:, 1])
-    dth = np.abs((poses[:, 2] - truth[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    dth = np.abs(wrap_angle(poses[:, 2] - truth[:, 2]))
     return {"position_error_mean_m": float(dp.mean()), "position_error_max_m": float(dp.max()),
             "yaw_error_mean_rad": float(dth.mean()), "yaw_error_max_rad": float(dth.max())}
 

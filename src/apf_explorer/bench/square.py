@@ -18,6 +18,7 @@ import yaml
 
 from apf_explorer.bench import PKG_DIR
 from apf_explorer.errors import ArgumentParser, UserError
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.odometry import umbmark
 from apf_explorer.odometry.square import CCW, CW, SquarePath
 from apf_explorer.testing.rosenv import RosEnv
@@ -28,7 +29,7 @@ WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4  # nominal, as config/odometry.yaml
 def pose2d(msg):
     """(x, y, yaw) of a nav_msgs/Odometry."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    return p.x, p.y, math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return p.x, p.y, quaternion_yaw((q.x, q.y, q.z, q.w))
 
 
 def relative(start, end):

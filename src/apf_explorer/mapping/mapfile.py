@@ -17,7 +17,6 @@ map_server's ``map_saver`` (navigation noetic-devel) writes for a nav_msgs/Occup
 default trinary mode (p = (255 - v) / 255, or v / 255 with negate; p > occupied_thresh
 -> 100, p < free_thresh -> 0, else -1), for PGM (P5/P2) and PNG images.
 """
-import math
 import os
 import struct
 import zlib
@@ -35,11 +34,6 @@ class MapFileError(ValueError):
 def _float32(value):
     """OccupancyGrid's resolution is a float32: round as a received message has it."""
     return float(np.float32(value))
-
-
-def yaw_of_quaternion(x, y, z, w):
-    """Yaw [rad] as tf2's Matrix3x3::getEulerYPR gives it for map_saver."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def pgm_pixels(data, width, height, occ=DEFAULT_OCC, free=DEFAULT_FREE):

@@ -38,37 +38,21 @@ matching, the map -> odom correction, the map update), rospy-free so that the
 benchmark can replay recorded runs through it. The report's chapter 7 describes gmapping
 in words; it has no numbered equations.
 
-Poses are (x [m], y [m], theta [rad]) in the map frame; :func:`compose`,
-:func:`inverse` are SE(2) helpers.
+Poses are (x [m], y [m], theta [rad]) in the map frame, composed with
+:mod:`apf_explorer.geometry`'s SE(2) helpers.
 """
 import math
 import time
 
 import numpy as np
 
+from apf_explorer.geometry import se2_compose, se2_inverse, wrap_angle
 from apf_explorer.mapping.grid import classify_beams
 
 try:                                     # distance transform with labels (fast)
     import cv2
 except ImportError:                      # pragma: no cover - the venv has opencv
     cv2 = None
-
-
-def wrap(angle):
-    """Angle wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def compose(a, b):
-    """SE(2) product a * b of poses (x, y, theta)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2]))
-
-
-def inverse(a):
-    """SE(2) inverse of the pose a."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap(-a[2]))
 
 
 NORMAL_REACH = 2   # [cells] neighbourhood radius for the surface normals
@@ -420,9 +404,9 @@ class ScanMatcher:
                                          self.lstep * f, self.astep * f,
                                          self.max_iterations * 6)
             evaluations += n
-        pose = (float(pose[0]), float(pose[1]), wrap(float(pose[2])))
+        pose = (float(pose[0]), float(pose[1]), wrap_angle(float(pose[2])))
         dx, dy = pose[0] - predicted[0], pose[1] - predicted[1]
-        dth = wrap(pose[2] - predicted[2])
+        dth = wrap_angle(pose[2] - predicted[2])
         if score < self.minimum_score:
             return MatchResult(pose, score, initial, False,
                                "score %.3f below minimum_score %.3f" % (score, self.minimum_score),
@@ -564,7 +548,7 @@ class Mapper:
 
     def pose_of(self, odom_pose):
         """The map pose the current correction gives for an odometry pose."""
-        return compose(self.correction, odom_pose)
+        return se2_compose(self.correction, odom_pose)
 
     def field_around(self, pose, extent=None):
         """LikelihoodField of the grid's occupied cells within reach of ``pose``.
@@ -616,7 +600,7 @@ class Mapper:
         others are never needed (the node does not even deserialise them)."""
         odom_pose = tuple(float(v) for v in odom_pose)
         if self.last_odom is not None:
-            inc = compose(inverse(self.last_odom), odom_pose)
+            inc = se2_compose(se2_inverse(self.last_odom), odom_pose)
             self.linear_distance += math.hypot(inc[0], inc[1])
             self.angular_distance += abs(inc[2])
         self.last_odom = odom_pose
@@ -663,7 +647,7 @@ class Mapper:
             result = self.matcher.match(field, pose, points, dirs[sel])
             if result.accepted:
                 pose = result.pose
-                self.correction = compose(pose, inverse(odom_pose))
+                self.correction = se2_compose(pose, se2_inverse(odom_pose))
                 self.matched += 1
                 entropy = gaussian_entropy(self.matcher.covariance(field, pose, points,
                                                                    dirs=dirs[sel]))

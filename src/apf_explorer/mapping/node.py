@@ -52,7 +52,8 @@ from apf_explorer.mapping.grid import OccupancyGrid as Grid
 from apf_explorer.simrate import request_rates
 from apf_explorer import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
-from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError, yaw_of as rotation_yaw
+from apf_explorer.geometry import quaternion_yaw
+from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 
 PROG = 'slam_gmapping'
 PLANAR_TOLERANCE = 0.001    # |laser z . base z| must be 1 within this (as slam_gmapping)
@@ -402,7 +403,7 @@ class SlamGmapping(object):
         translation, rotation = self.tf_cache.wait_lookup(
             self.cfg['odom_frame'], self.cfg['base_frame'], stamp_ns, self.cfg['tf_timeout'],
             clock=rospy.get_time, is_shutdown=rospy.is_shutdown)
-        return translation[0], translation[1], rotation_yaw(rotation)
+        return translation[0], translation[1], quaternion_yaw(rotation)
 
     def _on_scan_raw(self, msg):
         try:

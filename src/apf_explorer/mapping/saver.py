@@ -19,6 +19,7 @@ import sys
 import time
 
 from apf_explorer.errors import UserError, run_main
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.mapping import mapfile
 
 PROG = 'map_saver'
@@ -87,7 +88,7 @@ def save_occupancy_grid(msg, name, occ, free):
     """Write the three files for a nav_msgs/OccupancyGrid; returns their paths."""
     info = msg.info
     q = info.origin.orientation
-    yaw = mapfile.yaw_of_quaternion(q.x, q.y, q.z, q.w)
+    yaw = quaternion_yaw((q.x, q.y, q.z, q.w))
     return mapfile.save_map(name, msg.data, info.width, info.height, info.resolution,
                             info.origin.position.x, info.origin.position.y, yaw, occ, free)
 

@@ -27,7 +27,8 @@ from typing import Any, List, Optional, Tuple
 
 import numpy as np
 
-from apf_explorer.navigation.scan import PolarMemory, Scan, unit, wrap
+from apf_explorer.geometry import wrap_angle
+from apf_explorer.navigation.scan import PolarMemory, Scan, unit
 
 
 @dataclass
@@ -330,7 +331,7 @@ class Rotate(Activity):
     def step(self, obs):
         yaw = obs.pose[2]
         if self.last_yaw is not None:
-            self.turned += abs(wrap(yaw - self.last_yaw))
+            self.turned += abs(wrap_angle(yaw - self.last_yaw))
         self.last_yaw = yaw
         if obs.scan is not None:
             self.memory.add(obs.scan)

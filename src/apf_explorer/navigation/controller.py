@@ -27,7 +27,7 @@ Two output stages the report did not have, both optional:
 import math
 from dataclasses import dataclass
 
-from apf_explorer.kinematics import unicycle_to_wheels
+from apf_explorer.kinematics import unicycle_to_wheels, wheels_to_unicycle
 
 
 @dataclass
@@ -88,8 +88,7 @@ class IoLinController:
     def _output(self, v, w, err, dt):
         wl, wr = unicycle_to_wheels(v, w, self.wheel_radius, self.wheel_separation)  # (44), (45)
         wl, wr = self.limit(wl, wr, dt)
-        v = self.wheel_radius * (wl + wr) / 2.0
-        w = self.wheel_radius * (wr - wl) / self.wheel_separation
+        v, w = wheels_to_unicycle(wl, wr, self.wheel_radius, self.wheel_separation)  # (1), (2)
         return ControlOutput(v, w, wl, wr, err)
 
     def limit(self, wl, wr, dt):

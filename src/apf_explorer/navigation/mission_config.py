@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 from typing import List, Tuple
 
-from apf_explorer.navigation.scan import TWO_PI
+from apf_explorer.geometry import TWO_PI
 from apf_explorer.params import ParamError
 
 #: Upper bound of marker ids in the original dictionary (DICT_ARUCO_ORIGINAL: 1024 ids).

@@ -85,7 +85,7 @@ from apf_explorer.navigation import result as mission_result
 from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
 from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
-from apf_explorer.transforms import quaternion_yaw
+from apf_explorer.geometry import quaternion_yaw
 # global fallback on /map (issue 14)
 from nav_msgs.msg import OccupancyGrid
 from rospy.numpy_msg import numpy_msg
@@ -292,7 +292,7 @@ def input_watch(cfg, odom, scan, markers, wall_clock=time.monotonic):
 
 
 def _yaw(q):
-    """Yaw of a geometry_msgs/Quaternion (transforms.quaternion_yaw of its fields)."""
+    """Yaw of a geometry_msgs/Quaternion (geometry.quaternion_yaw of its fields)."""
     return quaternion_yaw((q.x, q.y, q.z, q.w))
 
 

@@ -9,12 +9,7 @@ import math
 
 import numpy as np
 
-TWO_PI = 2.0 * math.pi
-
-
-def wrap(angle):
-    """Wrap ``angle`` [rad] to [-pi, pi)."""
-    return (angle + math.pi) % TWO_PI - math.pi
+from apf_explorer.geometry import TWO_PI, wrap_angle
 
 
 def unit(v):
@@ -66,7 +61,7 @@ class Scan:
     def min_range_toward(self, angle, half_width):
         """Smallest lidar range [m] of the rays pointing within +-half_width of the world
         direction ``angle``; None when no ray points there (behind the lidar)."""
-        sel = self.valid & (np.abs(wrap(self.world_angles - angle)) <= half_width)
+        sel = self.valid & (np.abs(wrap_angle(self.world_angles - angle)) <= half_width)
         if not np.any(sel):
             return None
         return float(self.ranges[sel].min())
@@ -79,7 +74,7 @@ class Scan:
         if d.size == 0:
             return None
         bearing = np.arctan2(d[:, 1], d[:, 0])
-        sel = np.abs(wrap(bearing - angle)) <= half_width
+        sel = np.abs(wrap_angle(bearing - angle)) <= half_width
         if not np.any(sel):
             return None
         return float(np.hypot(d[sel, 0], d[sel, 1]).min())
@@ -110,7 +105,7 @@ class PolarMemory:
     def free_distance(self, angle, half_width):
         """Nearest endpoint [m] within +-half_width of ``angle``; None if never seen."""
         centres = -math.pi + (np.arange(self.bins) + 0.5) * TWO_PI / self.bins
-        sel = np.abs(wrap(centres - angle)) <= half_width + math.pi / self.bins
+        sel = np.abs(wrap_angle(centres - angle)) <= half_width + math.pi / self.bins
         vals = self.dist[sel]
         vals = vals[~np.isnan(vals)]
         if vals.size == 0:

@@ -26,9 +26,8 @@ Angles are in radians, wrapped to [-pi, pi); lengths in metres; times in seconds
 """
 import math
 
+from apf_explorer.geometry import mean_angle, wrap_angle  # noqa: F401 (mean_angle re-exported)
 from apf_explorer.kinematics import wheels_to_unicycle
-
-TWO_PI = 2.0 * math.pi
 
 YAW_SOURCES = ('imu', 'encoders')
 
@@ -37,24 +36,12 @@ YAW_SOURCES = ('imu', 'encoders')
 UNOBSERVED_VARIANCE = 1e6
 
 
-def wrap_angle(angle):
-    """Wrap ``angle`` [rad] to [-pi, pi)."""
-    return (angle + math.pi) % TWO_PI - math.pi
-
-
-def yaw_from_quaternion(x, y, z, w):
-    """Yaw [rad] (rotation about z, ZYX convention) of the quaternion (x, y, z, w).
-
-    The quaternion need not be normalised; roll and pitch are ignored, as in the report.
-    """
-    # w^2 + x^2 - y^2 - z^2 equals 1 - 2 (y^2 + z^2) for a unit quaternion and scales
-    # with the numerator otherwise, so no normalisation is needed.
-    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
-
-
-def mean_angle(a, b):
-    """Mean of two angles on the circle (the midpoint of the shorter arc from a to b)."""
-    return wrap_angle(a + 0.5 * wrap_angle(b - a))
+def rk2_position(x, y, v, dt, mid):
+    """The position update of report eqs. (8), (9): (x, y) after ``dt`` [s] at v [m/s]
+    along the midpoint heading ``mid`` [rad] (theta_k + w_k Ts / 2 with encoder yaw, the
+    mean of two IMU yaws on the circle with the IMU)."""
+    d = v * dt
+    return x + d * math.cos(mid), y + d * math.sin(mid)
 
 
 def rk2_step(x, y, yaw, v, w, dt):
@@ -64,9 +51,8 @@ def rk2_step(x, y, yaw, v, w, dt):
     wrapped to [-pi, pi). The heading is exact for constant w; the position differs
     from the exact arc by a factor sinc(w dt / 2) ~ 1 - (w dt)^2 / 24 along the chord.
     """
-    mid = yaw + 0.5 * w * dt
-    d = v * dt
-    return x + d * math.cos(mid), y + d * math.sin(mid), wrap_angle(yaw + w * dt)
+    x, y = rk2_position(x, y, v, dt, yaw + 0.5 * w * dt)     # (8), (9)
+    return x, y, wrap_angle(yaw + w * dt)                   # (10)
 
 
 class OdometryIntegrator(object):
@@ -188,10 +174,8 @@ class OdometryIntegrator(object):
             if imu_yaw is None:
                 raise ValueError("yaw_source is 'imu': step() needs imu_yaw")
             yaw_new = self.imu_to_odom_yaw(imu_yaw)
-            mid = mean_angle(self.yaw, yaw_new)
-            d = v * dt
-            self.x += d * math.cos(mid)
-            self.y += d * math.sin(mid)
+            self.x, self.y = rk2_position(self.x, self.y, v, dt,
+                                          mean_angle(self.yaw, yaw_new))   # (8), (9)
             self.yaw = yaw_new
             self.var_yaw += self.cov_imu_yaw_rate * dt
         else:

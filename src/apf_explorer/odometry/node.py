@@ -30,9 +30,9 @@ from tf2_msgs.msg import TFMessage
 from apf_explorer import inputcheck, params, rawmsg
 from apf_explorer.errors import run_main
 from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
-from apf_explorer.odometry.integrator import (YAW_SOURCES, OdometryIntegrator,
-                                              yaw_from_quaternion)
+from apf_explorer.odometry.integrator import YAW_SOURCES, OdometryIntegrator
 from apf_explorer.odometry.umbmark import (CALIBRATION_KEYS, FACTOR_MAX, FACTOR_MIN,
                                            load_calibration_yaml)
 
@@ -213,7 +213,7 @@ class OdometryNode(object):
         if problem is not None:
             self._refuse('imu', problem)
             return
-        yaw = yaw_from_quaternion(qx, qy, qz, qw)
+        yaw = quaternion_yaw((qx, qy, qz, qw))
         now = rospy.Time.now()
         with self._lock:
             self._imu_yaw = yaw

@@ -8,7 +8,7 @@ nominal heading. `SquarePath.command(x, y, yaw)` returns (v [m/s], w [rad/s]).
 """
 import math
 
-from apf_explorer.odometry.integrator import wrap_angle
+from apf_explorer.geometry import wrap_angle
 
 CCW, CW = 1, -1
 

@@ -39,6 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.faults.schedule import Schedule, ScheduleError
+from apf_explorer.package import package_path
 from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.command import CommandTimeout
 from apf_explorer.sim.config import SimConfig
@@ -81,8 +82,7 @@ class SimNode:
 
     def __init__(self):
         get = rospy.get_param
-        pkg_dir = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-            os.path.abspath(__file__)))))
+        pkg_dir = package_path()
         self.world_path = P.checked(get, "~world", os.path.join(pkg_dir, "worlds", "rooms.world"), str)
         self.xacro_path = P.checked(get, "~robot_xacro", os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"), str)
         self.gui = P.checked(get, "~gui", False, bool)

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from apf_explorer.transforms import quat_to_matrix, quaternion_multiply
+from apf_explorer.geometry import quat_to_matrix, quaternion_multiply
 
 
 class LidarModel:

@@ -34,7 +34,7 @@ import numpy as np
 import pybullet
 
 from apf_explorer.errors import UserError
-from apf_explorer.transforms import quaternion_from_matrix
+from apf_explorer.geometry import quaternion_from_matrix
 from apf_explorer.worlds import textures
 from apf_explorer.worlds.model import World, rotation_between
 

@@ -27,7 +27,7 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from apf_explorer.transforms import compose, quaternion_from_matrix, quaternion_multiply, rotate  # noqa: F401 (re-exported)
+from apf_explorer.geometry import compose, quaternion_from_matrix, quaternion_multiply, rotate  # noqa: F401 (re-exported)
 
 DEFAULT_DICTIONARY = "DICT_ARUCO_ORIGINAL"
 

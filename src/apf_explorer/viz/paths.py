@@ -12,7 +12,7 @@ ground truth is for display only: no planning or control node reads it.
 import math
 import threading
 
-from apf_explorer.transforms import quaternion_yaw
+from apf_explorer.geometry import quaternion_yaw, wrap_angle
 
 
 class PathAccumulator:
@@ -29,7 +29,7 @@ class PathAccumulator:
         yaw = quaternion_yaw(orientation)
         if self.poses:
             _, px, py = self.poses[-1][:3]
-            turned = abs(math.atan2(math.sin(yaw - self._last_yaw), math.cos(yaw - self._last_yaw)))
+            turned = abs(wrap_angle(yaw - self._last_yaw))
             if math.hypot(x - px, y - py) < self.min_step and turned < self.min_turn:
                 return False
         self.poses.append((stamp, x, y, z, qx, qy, qz, qw))

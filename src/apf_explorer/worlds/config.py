@@ -9,10 +9,10 @@ from dataclasses import dataclass, field, replace
 from typing import Dict, Tuple
 
 from apf_explorer.errors import UserError
+from apf_explorer.package import package_path
 from apf_explorer.params import ParamError, check_value
 
-PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))))
+PKG_DIR = package_path()
 DEFAULT_CONFIG = os.path.join(PKG_DIR, "config", "montecarlo.yaml")
 
 

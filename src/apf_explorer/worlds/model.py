@@ -19,7 +19,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from apf_explorer.errors import UserError
-from apf_explorer.transforms import quaternion_from_matrix
+from apf_explorer.geometry import quaternion_from_matrix
 
 SUPPORTED_VERSIONS = ("1.4", "1.5", "1.6", "1.7")
 APF_PREFIX = "apf"                  # namespace prefix of this package's custom elements
