@@ -21,6 +21,8 @@ import rospy
 from nav_msgs.msg import Odometry
 from std_msgs.msg import UInt32MultiArray
 
+from apf_explorer.geometry import quaternion_yaw
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'unit'))
 from kinematic_world import Geometry, visible_markers  # noqa: E402
 
@@ -38,7 +40,7 @@ def main():
     def on_truth(msg):
         p = msg.pose.pose
         q = p.orientation
-        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+        yaw = quaternion_yaw((q.x, q.y, q.z, q.w))
         pose[0] = (p.position.x, p.position.y, yaw)
 
     rospy.Subscriber('/ground_truth/odom', Odometry, on_truth, queue_size=1)

@@ -15,6 +15,7 @@ import pytest
 import rospy
 from sensor_msgs.msg import LaserScan
 
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.sim import raycast2d
 from apf_explorer.testing.probe import TopicLog, wait_until
 from apf_explorer.worlds import generator
@@ -30,7 +31,7 @@ TRAP_SEED = 0
 
 def expected_ranges(world, scan, gt):
     p, q = gt.pose.pose.position, gt.pose.pose.orientation
-    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    yaw = quaternion_yaw((q.x, q.y, q.z, q.w))
     c, s = math.cos(yaw), math.sin(yaw)
     origin = (p.x + c * LIDAR_OFFSET[0] - s * LIDAR_OFFSET[1],
               p.y + s * LIDAR_OFFSET[0] + c * LIDAR_OFFSET[1], p.z + LIDAR_OFFSET[2])

@@ -17,6 +17,7 @@ from std_srvs.srv import Empty
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.testing.probe import PausedSpan, TopicLog, wait_sim, wait_until
 
 RATE_TOLERANCE = 0.05   # issue 2: each topic's rate within 5 % of nominal (simulated time)
@@ -43,7 +44,7 @@ def reset_sim():
 
 def yaw_of(msg):
     q = msg.pose.pose.orientation
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return quaternion_yaw((q.x, q.y, q.z, q.w))
 
 
 TOPICS = [  # topic, type, frame, nominal rate [Hz]

@@ -10,6 +10,7 @@ import pytest
 
 from apf_explorer.errors import UserError
 from apf_explorer.faults import schedule as S
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.sim.faults import SimFaults, install, rotate_yaw
 
 CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'faults.yaml')
@@ -190,13 +191,12 @@ def _drive(sim, seconds, left=5.0, right=5.0):
 
 def _yaw(sim):
     _, q, _, _ = sim.ground_truth()
-    x, y, z, w = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return quaternion_yaw(q)
 
 
 def _imu_yaw(sim):
     q, _, _ = sim.imu_reading()
-    return math.atan2(2 * (q[3] * q[2] + q[0] * q[1]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
+    return quaternion_yaw(q)
 
 
 def test_engine_wheel_slip_noise_and_drift(engine):

@@ -205,7 +205,7 @@ def test_matching_keeps_the_pose_despite_odometry_yaw_drift():
     _, unmatched, _, _ = drive_mapper(None)
     err = np.hypot(*(mapped[:, :2] - truth[:, :2]).T)
     err_odom = np.hypot(*(unmatched[:, :2] - truth[:, :2]).T)
-    yaw_err = np.abs((mapped[:, 2] - truth[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    yaw_err = np.abs(wrap_angle(mapped[:, 2] - truth[:, 2]))
     assert err_odom.max() > 0.5                 # the drift is real: half a metre and more
     assert err.max() < 0.03 and yaw_err.max() < math.radians(0.5)
     assert mapper.matched == mapper.processed - 1
