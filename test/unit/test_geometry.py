@@ -112,3 +112,29 @@ def test_transforms_is_a_re_export_of_geometry():
     for name in ("compose", "quat_to_matrix", "quaternion_from_matrix", "quaternion_multiply",
                  "quaternion_yaw", "rotate"):
         assert getattr(transforms, name) is getattr(T, name)
+
+
+def test_yaw_and_wrap_are_written_only_in_geometry():
+    """No other module of src/ or bench/ writes its own yaw-of-a-quaternion or angle wrap."""
+    import os
+    import re
+    root = os.path.realpath(os.path.join(os.path.dirname(__file__), "..", ".."))
+    patterns = [re.compile(p) for p in (
+        r"atan2\(\s*2(\.0)?\s*\*",                       # yaw of a quaternion
+        r"\+\s*(math|np)\.pi\)\s*%\s*\(?2(\.0)?\s*\*",   # (a + pi) % (2 pi) - pi
+        r"np\.mod\(\s*np\.pi\s*-",                       # pi - mod(pi - a, 2 pi)
+        r"atan2\(\s*math\.sin\(.*math\.cos\(")]          # atan2(sin a, cos a)
+    offenders = []
+    for top in ("src", "bench"):
+        for base, _, files in os.walk(os.path.join(root, top)):
+            for name in files:
+                path = os.path.join(base, name)
+                if path == os.path.realpath(T.__file__) or name.endswith((".pyc", ".c", ".so")):
+                    continue
+                try:
+                    text = open(path).read()
+                except (UnicodeDecodeError, IsADirectoryError):
+                    continue
+                offenders += ["%s: %s" % (os.path.relpath(path, root), p.pattern)
+                              for p in patterns if p.search(text)]
+    assert not offenders

@@ -19,11 +19,11 @@ from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
 from apf_explorer import rawmsg
+from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.mapping import node
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
 from apf_explorer.mapping.matcher import Mapper
-from apf_explorer.tfcache import (ConnectivityError, ExtrapolationError, TfCache,
-                                          TfLookupError, yaw_of)
+from apf_explorer.tfcache import ConnectivityError, ExtrapolationError, TfCache, TfLookupError
 
 
 def serialised(msg):
@@ -191,8 +191,8 @@ def test_tfcache_keeps_cache_time_of_history():
     assert len(cache._edges["base"].stamps) <= 100 + 65
 
 
-def test_yaw_of_a_rotation_about_z():
-    assert yaw_of(yaw_quat(2.5)) == pytest.approx(2.5)
+def test_quaternion_yaw_of_a_rotation_about_z():
+    assert quaternion_yaw(yaw_quat(2.5)) == pytest.approx(2.5)
 
 
 # -- the lazy scan path -------------------------------------------------------------

@@ -84,7 +84,7 @@ def attractive(position, goal, k_a, switch_radius=1.0):
 
 def scan_obstacles(ranges, angle_min, angle_increment, pose, laser_pose=(0.0, 0.0, 0.0),
                    sector=math.pi / 2.0, range_min=0.0, range_max=float('inf')):
-    """World points of the lidar returns in the sector ahead, eqs. (23), (24).
+    """World points of the lidar returns in the sector ahead, eqs. (23), (23.1), (24).
 
     ``ranges`` [m] as in sensor_msgs/LaserScan (inf / nan / out of [range_min,
     range_max] = no return); ``pose`` (x, y, yaw) of the robot in the odometry frame
@@ -180,7 +180,9 @@ class ApfPlanner:
         return f_a, u_a, f_r, u_r, p, nearest
 
     def step(self, position, velocity, goal, obstacles, dt=None, eta_0=None, max_speed=None):
-        """One cycle: fields at the robot's ``position`` with its world ``velocity``.
+        """One cycle: fields at the robot's ``position`` with its world ``velocity``;
+        total field, damping and double integration, eqs. (30)-(34), and the
+        local-minimum test, eq. (35).
 
         ``dt`` defaults to the nominal sample time; ``eta_0`` [m] and ``max_speed`` [m/s]
         override the gains' range of influence and setpoint speed clamp for this cycle

@@ -124,7 +124,8 @@ class OdometryIntegrator(object):
 
     # -- state ---------------------------------------------------------------------
     def reset(self):
-        """Back to the initial pose; forget the IMU reference and the travelled path."""
+        """Back to the initial pose, eqs. (11)-(13) (initial_x, initial_y, initial_yaw: 0 in
+        the report); forget the IMU reference and the travelled path."""
         self.x = self.initial_x
         self.y = self.initial_y
         self.yaw = self.initial_yaw
