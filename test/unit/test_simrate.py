@@ -6,7 +6,7 @@ import pytest
 import rospy
 import rospy.rostime
 
-from apf_explorer.simrate import SimTicker, TimeJumpedBack
+from apf_explorer.simrate import SimTicker, TimeJumpedBack, set_sim_time
 
 
 @pytest.fixture
@@ -14,7 +14,7 @@ def sim_clock():
     rospy.rostime.set_rostime_initialized(True)
 
     def set_time(t):
-        rospy.rostime._set_rostime(rospy.Time.from_sec(t))
+        set_sim_time(rospy.Time.from_sec(t))
     set_time(0.0)
     yield set_time
     rospy.rostime._rostime_current = None
