@@ -18,9 +18,10 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PACKAGES := ros-core python3-rospy python3-tf2-ros python3-sensor-msgs python3-nav-msgs \
   python3-visualization-msgs python3-rostest catkin ros-robot-state-publisher python3-std-srvs \
   python3-std-msgs python3-geometry-msgs python3-rosgraph-msgs python3-rosbag python3-roslaunch \
-  python3-venv python3-setuptools rosbash rviz xvfb x11-apps imagemagick
+  python3-venv python3-setuptools rosbash rviz xvfb x11-apps imagemagick \
+  ros-message-generation ros-message-runtime python3-genpy ros-std-msgs ros-geometry-msgs
 
-PKG_SOURCES := CMakeLists.txt package.xml setup.py $(wildcard nodes/*)
+PKG_SOURCES := CMakeLists.txt package.xml setup.py $(wildcard nodes/*) $(wildcard msg/*.msg srv/*.srv)
 
 .PHONY: all setup demo test test-unit test-integration bench montecarlo clean
 

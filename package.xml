@@ -12,6 +12,8 @@
 
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>python3-setuptools</build_depend>
+  <build_depend>message_generation</build_depend>
+  <exec_depend>message_runtime</exec_depend>
 
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>

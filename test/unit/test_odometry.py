@@ -390,6 +390,7 @@ def fake_ros(monkeypatch):
 
     monkeypatch.setattr(rospy, 'Publisher', publisher)
     monkeypatch.setattr(rospy, 'Subscriber', lambda *a, **k: object())
+    monkeypatch.setattr(rospy, 'Service', lambda *a, **k: object())
     monkeypatch.setattr(rospy.Time, 'now', staticmethod(lambda: clock['t']))
 
     class Fake(object):
@@ -502,3 +503,59 @@ def test_node_waits_for_imu_and_resets_when_time_jumps_back(fake_ros):
     s = fake_ros.odom[-1]
     assert s[0] == pytest.approx(0.52) and s[3] == pytest.approx(0.5)
     assert s[1] == pytest.approx(1.0 + 0.5 * 0.015 * math.cos(0.5))   # 0.505 -> 0.52
+
+
+# -- issue 17 item 4: reset_pose (the odometry follows a teleport only when told) ------
+def test_integrator_set_pose_moves_the_estimate_and_keeps_the_path_driven():
+    odo = OdometryIntegrator(yaw_source='encoders')
+    for _ in range(100):
+        odo.step(5.0, 5.0, 0.01)                     # 0.5 m/s for 1 s
+    distance, var_before = odo.distance, odo.var_xy
+    odo.set_pose(3.0, -1.0, 4.0)
+    assert (odo.x, odo.y) == (3.0, -1.0)
+    assert odo.yaw == pytest.approx(4.0 - 2 * math.pi)   # wrapped
+    assert odo.distance == distance and odo.var_xy < var_before
+    odo.step(5.0, 5.0, 0.1)                          # drives on from the new pose
+    assert odo.x == pytest.approx(3.0 + 0.05 * math.cos(odo.yaw))
+
+
+def test_integrator_set_pose_with_imu_takes_the_latest_reading_as_the_new_yaw():
+    odo = OdometryIntegrator(yaw_source='imu')
+    odo.step(0.0, 0.0, 0.01, imu_yaw=0.3)            # reference: raw 0.3 means yaw 0
+    odo.step(0.0, 0.0, 0.01, imu_yaw=0.8)
+    assert odo.yaw == pytest.approx(0.5)
+    odo.set_pose(1.0, 1.0, -1.0, raw_imu_yaw=0.8)
+    odo.step(0.0, 0.0, 0.01, imu_yaw=0.8)
+    assert odo.yaw == pytest.approx(-1.0)
+    odo.step(0.0, 0.0, 0.01, imu_yaw=1.0)            # turns on from there
+    assert odo.yaw == pytest.approx(-0.8)
+    odo.reset()                                      # reset goes back to initial_yaw
+    odo.step(0.0, 0.0, 0.01, imu_yaw=2.0)
+    assert odo.yaw == pytest.approx(0.0)
+
+
+def test_node_reset_pose_moves_odom_at_the_next_cycle(fake_ros):
+    from apf_explorer.srv import ResetPoseRequest
+    n = fake_ros.make(yaw_source='encoders')
+    fake_ros.at(1.0)
+    n._on_wheels(wheels(0.0, 0.0))
+    n.update(fake_ros.at(1.0))
+    n.update(fake_ros.at(1.005))
+    assert fake_ros.odom[-1][1:4] == pytest.approx((0.0, 0.0, 0.0))
+    response = n._on_reset_pose(ResetPoseRequest(x=2.0, y=-3.0, yaw=1.5))
+    assert response.success, response.status_message
+    fake_ros.at(1.008)
+    n._on_wheels(wheels(0.0, 0.0))
+    n.update(fake_ros.at(1.010))
+    assert fake_ros.odom[-1][1:4] == pytest.approx((2.0, -3.0, 1.5))
+    assert fake_ros.tf[-1][1] == pytest.approx(2.0)
+
+
+def test_node_reset_pose_refuses_a_non_finite_pose_in_one_line(fake_ros):
+    from apf_explorer.srv import ResetPoseRequest
+    n = fake_ros.make(yaw_source='encoders')
+    response = n._on_reset_pose(ResetPoseRequest(x=float('nan'), y=0.0, yaw=float('inf')))
+    assert not response.success
+    assert "x=nan" in response.status_message and "yaw=inf" in response.status_message
+    assert "\n" not in response.status_message
+    assert n._pending_pose is None

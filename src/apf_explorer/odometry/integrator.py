@@ -149,21 +149,36 @@ class OdometryIntegrator(object):
         self.elapsed = 0.0    # [s] time integrated since reset
         self.steps = 0
         self.imu_reference = None
+        self.reference_yaw = self.initial_yaw   # [rad] the odom yaw imu_reference means
+        self.var_xy = self.cov_initial_xy
+        self.var_yaw = self.cov_initial_yaw
+
+    def set_pose(self, x, y, yaw, raw_imu_yaw=None):
+        """Put the estimate at (x [m], y [m], yaw [rad]) as told (a reset_pose after the
+        robot was moved), the covariance back to its initial values; the path driven
+        (distance, angle, elapsed) goes on. With the IMU as yaw source ``raw_imu_yaw``,
+        the IMU's latest yaw [rad], is taken as the reading that now means ``yaw``; None:
+        the next reading is (the reference is re-taken)."""
+        self.x, self.y, self.yaw = float(x), float(y), wrap_angle(float(yaw))
+        self.v = self.w = 0.0
+        self.reference_yaw = self.yaw
+        self.imu_reference = None if raw_imu_yaw is None else float(raw_imu_yaw)
         self.var_xy = self.cov_initial_xy
         self.var_yaw = self.cov_initial_yaw
 
     def set_imu_reference(self, raw_yaw):
-        """Take ``raw_yaw`` (IMU yaw [rad]) as the reading that means ``initial_yaw``."""
+        """Take ``raw_yaw`` (IMU yaw [rad]) as the reading that means ``reference_yaw``
+        (``initial_yaw`` since the last reset)."""
         self.imu_reference = float(raw_yaw)
 
     def imu_to_odom_yaw(self, raw_yaw):
-        """IMU yaw [rad] -> odom-frame yaw: relative to the reference, plus initial_yaw.
+        """IMU yaw [rad] -> odom-frame yaw: relative to the reference, plus reference_yaw.
 
         Takes ``raw_yaw`` as the reference if there is none yet.
         """
         if self.imu_reference is None:
             self.set_imu_reference(raw_yaw)
-        return wrap_angle(self.initial_yaw + (raw_yaw - self.imu_reference))
+        return wrap_angle(self.reference_yaw + (raw_yaw - self.imu_reference))
 
     # -- maths ---------------------------------------------------------------------
     def unicycle(self, w_left, w_right):

@@ -152,14 +152,29 @@ class Simulation:
 
     def reset(self):
         """Back to the spawn pose at time 0 (as Gazebo's reset_simulation)."""
+        self.reset_world()
+        self.imu.reset()
+        self.contacts = 0
+        self.steps = 0
+
+    def reset_world(self):
+        """The robot back to the spawn pose at rest, wheel commands 0; time, the IMU's
+        drift and the running contact count go on (as Gazebo's reset_world). The world's
+        other models are static: nothing else to put back."""
         self.robot.reset(self._spawn_position(), self.spawn[2])
         self.pid.reset()
-        self.imu.reset()
         self.command[:] = 0.0
-        self.contacts = 0
         self._touching = set()
         self._settle()
-        self.steps = 0
+
+    def place(self, x, y, yaw):
+        """Teleport the robot to (x [m], y [m], yaw [rad]) on the ground, at rest (as
+        Gazebo's set_model_state with a zero twist); time, the wheel commands and the
+        wheels' angles go on. Settled on its wheels before the next step."""
+        self.robot.reset((x, y, 0.001), yaw, keep_wheel_angles=True)
+        self.pid.reset()
+        self._touching = set()
+        self._settle()
 
     def close(self):
         if pb.isConnected(self.client):

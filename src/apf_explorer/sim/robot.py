@@ -11,7 +11,8 @@ import tempfile
 
 import pybullet as pb
 
-WHEEL_JOINTS = ("left_wheel_hinge", "right_wheel_hinge")
+from apf_explorer.sim.cmd_vel import WHEEL_JOINTS
+
 FRAMELESS_MASS = 1e-4  # [kg] for links that carry no inertial in the URDF
 
 
@@ -131,11 +132,15 @@ class PyBulletRobot:
             return st[4], st[5], st[6], st[7]
         return st[4], st[5]
 
-    def reset(self, position, yaw):
+    def reset(self, position, yaw, keep_wheel_angles=False):
+        """At ``position`` and ``yaw`` [rad] at rest; every joint at angle 0, or the
+        wheels at their angles with ``keep_wheel_angles`` (a teleport, not a reset)."""
+        angles = self.wheel_states()[0] if keep_wheel_angles else (0.0, 0.0)
         quat = pb.getQuaternionFromEuler((0.0, 0.0, yaw))
         pb.resetBasePositionAndOrientation(self.body, position, quat, physicsClientId=self.client)
         pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
         for j in self.joint_index.values():
-            pb.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self.client)
+            angle = angles[self.wheels.index(j)] if j in self.wheels else 0.0
+            pb.resetJointState(self.body, j, angle, 0.0, physicsClientId=self.client)
         pb.setJointMotorControlArray(self.body, self.wheels, pb.VELOCITY_CONTROL,
                                      forces=[0.0, 0.0], physicsClientId=self.client)
