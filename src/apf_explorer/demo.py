@@ -23,6 +23,7 @@ import signal
 import sys
 import time
 
+from apf_explorer import terminal
 from apf_explorer.errors import ArgumentParser, UserError, node_errors, run_main
 from apf_explorer.jsonio import write_json
 from apf_explorer.testing.rosenv import RosEnv
@@ -186,8 +187,9 @@ def _mission_launch(marker_id, real_time_factor, world, run_dir, wall_timeout):
                 raise UserError("the mission did not end within %.0f s of wall time; see %s"
                                 % (wall_timeout, launch.log_path))
             line = "[%7.1f s sim] %s" % (rospy.get_time(), status.last.data if status.last else "starting")
-            if tty:
-                sys.stdout.write("\r\033[K" + line[:150])
+            if tty:     # in place: never wider than the terminal (a wrapped line scrolls)
+                sys.stdout.write("\r\033[K" + terminal.progress_line(
+                    line, "", terminal.terminal_width()))
                 sys.stdout.flush()
             elif status.last is not None and status.last.data != last:
                 print(line)

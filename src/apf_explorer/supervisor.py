@@ -45,6 +45,7 @@ import sys
 import threading
 import time
 
+from apf_explorer import terminal
 from apf_explorer.jsonio import read_json, write_json
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -94,8 +95,9 @@ def checked_record_rates(path, topics):
     return {t: r for t, r in rates.items() if t in topics}
 
 
-def summary_table(result):
-    """Lines of the end-of-mission summary."""
+def summary_table(result, width=None):
+    """Lines of the end-of-mission summary, at most ``width`` columns (the terminal's
+    when None): long values wrap inside their cell, none is cut (apf_explorer.terminal)."""
     rows = [("outcome", result.get("outcome")), ("reason", result.get("reason")),
             ("target id", result.get("target_id")),
             ("found in room", result.get("found_in_room")),
@@ -105,12 +107,7 @@ def summary_table(result):
             ("path length (odometry) [m]", result.get("path_length_m")),
             ("local minima", result.get("local_minima")),
             ("contacts", result.get("contacts"))]
-    width = max(len(k) for k, _ in rows)
-    lines = ["+-%s-+-%s-+" % ("-" * width, "-" * 28)]
-    for key, value in rows:
-        lines.append("| %s | %s |" % (key.ljust(width), str("-" if value is None else value)[:28].ljust(28)))
-    lines.append(lines[0])
-    return lines
+    return terminal.table(rows, width)
 
 
 #: the nodes of launch/mission.launch besides the navigation (watched on its own) and
@@ -300,10 +297,16 @@ class Supervisor:
         sys.stdout.flush()
 
     def _progress(self):
+        """The progress line: on a terminal fitted to its width (the status shortened,
+        the figures kept), else whole (a plain line in a log)."""
         with self._lock:
             status, dist = self.status, self.distance
-        return "[mission] %-60s t=%7.1f s  RTF %4.2f  driven %6.1f m  contacts %d" % (
-            status[:60], self.rospy.get_time(), self.rtf, dist, self.contacts)
+        figures = "t=%7.1f s  RTF %4.2f  driven %6.1f m  contacts %d" % (
+            self.rospy.get_time(), self.rtf, dist, self.contacts)
+        if self.tty:
+            return terminal.progress_line("[mission] " + status, figures,
+                                          terminal.terminal_width())
+        return "[mission] %s  %s" % (status, figures)
 
     def _check_node_errors(self):
         """The first error a node of this launch left on the parameter server, or None."""
