@@ -13,9 +13,12 @@ synchronous_publishing: true  # send clock, sensors and ground truth from the si
                            # subscriber (not measured on its own: see bench/rtf); false:
                            # rospy's queued publishers (a stalled subscriber never blocks)
 real_time_factor: 1.0      # pacing: 1 real time, 0 as fast as possible, 2 twice as fast
-command_timeout: 0.5       # [s sim] a wheel whose last finite command is older than this is
-                           # set to 0 (diff_drive_controller's cmd_vel_timeout, 0.5 s): a dead
-                           # commander, or one sending only NaN/inf, stops the robot; 0 = never
+command_timeout: 0.5       # [s sim] a wheel whose last finite command (its wheel topic or
+                           # cmd_vel, whichever came last) is older than this is set to 0
+                           # (diff_drive_controller's cmd_vel_timeout, 0.5 s): a dead
+                           # commander, or one sending only NaN/inf, stops the robot; 0 = never.
+                           # cmd_vel is converted with the URDF's nominal wheel radius and
+                           # separation (robot_xacro), not the true_wheel_* below
 gui: false                 # PyBullet window (needs a display)
 seed: 0                    # noise seed (lidar, imu)
 world_frame: map           # frame of /sim/world_markers and ground truth (world == map at start)
