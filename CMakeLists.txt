@@ -17,6 +17,7 @@ catkin_install_python(PROGRAMS
   nodes/aruco_marker_publisher
   nodes/navigation
   nodes/fault_injector
+  nodes/check_config
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY launch config urdf worlds rviz

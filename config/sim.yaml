@@ -18,6 +18,8 @@ command_timeout: 0.5       # [s sim] a wheel whose last finite command is older 
                            # commander, or one sending only NaN/inf, stops the robot; 0 = never
 gui: false                 # PyBullet window (needs a display)
 seed: 0                    # noise seed (lidar, imu)
+robot_xacro: ""            # robot description xacro; "" = urdf/robot.urdf.xacro (the nominal
+                           # geometry; the true one: the wheel_* parameters below)
 world_frame: map           # frame of /sim/world_markers and ground truth (world == map at start)
 base_frame: robot_footprint
 

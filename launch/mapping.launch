@@ -4,6 +4,7 @@
      roslaunch apf_explorer mapping.launch [scan_matching:=true|false]
      Save the map afterwards:  rosrun apf_explorer map_saver -f /abs/path/NAME -->
 <launch>
+  <arg name="config" default="" doc="absolute path of a YAML overlay, {node name: {parameter: value}}, loaded over the package's config/*.yaml and these arguments (README, Configuration); an unknown node or parameter ends the launch before any node starts; empty = none"/>
   <arg name="scan_topic" default="/scan" doc="the LaserScan topic to map from"/>
   <arg name="base_frame" default="robot_footprint" doc="the robot's base frame"/>
   <arg name="odom_frame" default="odom" doc="the odometry frame"/>
@@ -18,6 +19,11 @@
   <arg name="clock_topic" default="/clock"
        doc="the topic the node takes simulated time from (mission.launch: the simulator's 20 Hz /sim/coarse_clock, all it needs)"/>
 
+  <!-- checked while roslaunch reads this file, before anything starts (one line and
+       exit 2 from check_config on an unknown node or parameter) -->
+  <param if="$(eval config != '')" name="/apf_explorer/config" type="str"
+         command="rosrun apf_explorer check_config mapping.launch $(arg config)"/>
+
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
   <group ns="$(arg ns)">
@@ -31,5 +37,7 @@
     <param name="transform_publish_period" value="$(arg transform_publish_period)"/>
     <remap from="scan" to="$(arg scan_topic)"/>
   </node>
+    <!-- last, so that its values win over the defaults and the arguments above -->
+    <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>
   </group>
 </launch>

@@ -6,6 +6,7 @@
      original did (roslaunch ignores an empty marker_id:="" and would use the default).
      The launch ends when the mission ends; the outcome is in <run_dir>/result.json. -->
 <launch>
+  <arg name="config" default="" doc="absolute path of a YAML overlay, {node name: {parameter: value}}, loaded over the package's config/*.yaml and these arguments (README, Configuration); an unknown node or parameter ends the launch before any node starts; empty = none"/>
   <arg name="marker_id" default="8" doc="id of the marker to find (0..1023: 582 room 1, 26 room 2, 8 room 3; default 8, the worst case); ask (or empty, from an including launch file) = ask on the terminal as the original did; roslaunch ignores marker_id:=&quot;&quot; on its command line"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
@@ -32,6 +33,11 @@
        doc="the simulator's parameter file (rates, sensors, noise, camera renderer)"/>
   <arg name="faults" default=""
        doc="absolute path of a fault schedule YAML run by the fault_injector node (config/faults.yaml shows the format); empty = no faults"/>
+
+  <!-- checked while roslaunch reads this file, before anything starts (one line and
+       exit 2 from check_config on an unknown node or parameter) -->
+  <param if="$(eval config != '')" name="/apf_explorer/config" type="str"
+         command="rosrun apf_explorer check_config mission.launch $(arg config)"/>
 
   <include file="$(find apf_explorer)/launch/sim.launch">
     <arg name="world" value="$(arg world)"/>
@@ -67,6 +73,7 @@
   <!-- the simulator's 20 Hz /sim/coarse_clock is all these two need (/clock: 100 Hz) -->
   <node pkg="apf_explorer" type="path_publisher" name="path_publisher">
     <remap from="/clock" to="/sim/coarse_clock"/>
+    <rosparam command="load" file="$(find apf_explorer)/config/paths.yaml"/>
   </node>
 
   <!-- off by default; required: a bad schedule (one-line error) ends the launch -->
@@ -87,9 +94,12 @@
     <param name="record_full_rate" value="$(arg record_full_rate)"/>
     <param name="bag" type="str" value="$(arg bag)"/>
     <param name="save_map" value="$(arg mapping)"/>
+    <param name="record_config" type="str" value="$(find apf_explorer)/config/record.yaml"/>
   </node>
 
   <group if="$(arg rviz)">
     <node pkg="rviz" type="rviz" name="rviz" args="-d $(find apf_explorer)/rviz/mission.rviz"/>
   </group>
+  <!-- last, so that its values win over the defaults and the arguments above -->
+  <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>
 </launch>

@@ -1,5 +1,6 @@
 <launch>
   <!-- The simulated world and robot: PyBullet standing in for Gazebo and its plugins. -->
+  <arg name="config" default="" doc="absolute path of a YAML overlay, {node name: {parameter: value}}, loaded over the package's config/*.yaml and these arguments (README, Configuration); an unknown node or parameter ends the launch before any node starts; empty = none"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world"
        doc="SDF .world file to load (the subset documented in worlds/README.md)"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
@@ -15,6 +16,11 @@
        doc="simulator parameters file"/>
   <arg name="sim_overlay" default=""
        doc="optional YAML of simulator parameters loaded over sim_config (bench/square: the true wheel geometry); empty = none"/>
+
+  <!-- checked while roslaunch reads this file, before anything starts (one line and
+       exit 2 from check_config on an unknown node or parameter) -->
+  <param if="$(eval config != '')" name="/apf_explorer/config" type="str"
+         command="rosrun apf_explorer check_config sim.launch $(arg config)"/>
 
   <param name="/use_sim_time" value="true"/>
   <include file="$(find apf_explorer)/launch/robot_description.launch"/>
@@ -42,4 +48,6 @@
     <param name="seed" value="$(arg seed)"/>
     <rosparam param="lockstep_topics" subst_value="true">$(arg lockstep_topics)</rosparam>
   </node>
+  <!-- last, so that its values win over the defaults and the arguments above -->
+  <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>
 </launch>

@@ -3,7 +3,7 @@ aborted, naming the id list; never not_found.
 
 The nodes of mission_core.launch plus the real ArUco node on the camera, started as
 separate launches (simulator with lockstep, odometry, ArUco, navigation not required)
-for marker 582, with config/navigation.yaml's max_stale_time shortened to MAX_STALE so
+for marker 582, with max_stale_time shortened to MAX_STALE by a config:= overlay so
 that the run is short. About KILL_AT s simulated into the mission the ArUco node's
 process is SIGKILLed. Checked in simulated time: the wheel commands are zero from
 within markers_stale_timeout + REACTION of the last id list on, /mission/status says
@@ -37,8 +37,8 @@ WALL_LIMIT = 300.0        # [s] wall-clock timeout only
 
 
 def test_killed_aruco_node_stops_the_robot_and_aborts_naming_it(ros_env, tmp_path):
-    config = tmp_path / 'navigation.yaml'
-    config.write_text(yaml.safe_dump(dict(NAV, max_stale_time=MAX_STALE)))
+    config = tmp_path / 'overlay.yaml'       # the launch's config:= overlay (README)
+    config.write_text(yaml.safe_dump({'mobile_navigation_node': {'max_stale_time': MAX_STALE}}))
     result_file = tmp_path / 'result.json'
     logs = {'left': TopicLog('/left_wheel_velocity_controller/command', Float64),
             'right': TopicLog('/right_wheel_velocity_controller/command', Float64),

@@ -84,7 +84,8 @@ class SimNode:
         pkg_dir = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
             os.path.abspath(__file__)))))
         self.world_path = P.checked(get, "~world", os.path.join(pkg_dir, "worlds", "rooms.world"), str)
-        self.xacro_path = P.checked(get, "~robot_xacro", os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"), str)
+        self.xacro_path = (P.checked(get, "~robot_xacro", "", str)
+                           or os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"))
         self.gui = P.checked(get, "~gui", False, bool)
         self.rtf_target = P.checked(get, "~real_time_factor", 1.0, float, minimum=0.0)
         self.world_frame = P.frame_id(get, "~world_frame", "map")
