@@ -25,6 +25,10 @@ install(DIRECTORY launch config urdf worlds rviz
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  # Launch files are checked by test/integration (pytest, driving roslaunch); the
-  # ROS-free cores by test/unit. Both run from `make test`.
+  # Launch-level checks a ROS user runs (catkin_make run_tests, or rostest apf_explorer
+  # <file>); `make test` runs the first two (test/integration/test_rostest.py). The ROS-free cores
+  # are checked by test/unit, the rest of the launches by test/integration (pytest).
+  add_rostest(test/rostest/sim_topics.test)
+  add_rostest(test/rostest/odometry.test)
+  add_rostest(test/rostest/short_mission.test)
 endif()

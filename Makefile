@@ -16,7 +16,7 @@ STAMPS := $(ROOT)/.stamps
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 APT_PACKAGES := ros-core python3-rospy python3-tf2-ros python3-sensor-msgs python3-nav-msgs \
-  python3-visualization-msgs python3-rostest catkin ros-robot-state-publisher python3-std-srvs \
+  python3-visualization-msgs python3-rostest librostest-dev catkin ros-robot-state-publisher python3-std-srvs \
   python3-std-msgs python3-geometry-msgs python3-rosgraph-msgs python3-rosbag python3-roslaunch \
   python3-venv python3-setuptools rosbash rviz xvfb x11-apps imagemagick
 
@@ -49,7 +49,7 @@ $(STAMPS)/ws: $(PKG_SOURCES) $(STAMPS)/apt
 	@mkdir -p $(WS)/src
 	@ln -sfn $(ROOT) $(WS)/src/apf_explorer
 	@rm -rf $(ROOT)/.ws
-	cd $(WS) && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=OFF > $(WS)/catkin_make.log 2>&1 \
+	cd $(WS) && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=ON > $(WS)/catkin_make.log 2>&1 \
 	  || { tail -30 $(WS)/catkin_make.log; exit 1; }
 	@touch $@
 

@@ -22,6 +22,7 @@
   <depend>rosgraph_msgs</depend>
   <depend>tf2_msgs</depend>
 
+  <test_depend>rostest</test_depend>
   <exec_depend>rospy</exec_depend>
   <exec_depend>tf2_ros</exec_depend>
   <exec_depend>robot_state_publisher</exec_depend>

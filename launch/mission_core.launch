@@ -18,6 +18,7 @@
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
   <arg name="profile" default="default" doc="navigation parameter profile: default or report"/>
   <arg name="result_file" default="" doc="absolute path of the JSON result; empty = none"/>
+  <arg name="required" default="true" doc="end the whole launch when the navigation ends (a rostest keeps it running for its test node: false)"/>
   <arg name="calibration_file" default="" doc="UMBmark calibration YAML for the odometry; empty = none"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="the simulator's parameter file (rates, sensors, noise, camera renderer)"/>
@@ -52,6 +53,7 @@
     <arg name="profile" value="$(arg profile)"/>
     <arg name="result_file" value="$(arg result_file)"/>
     <arg name="seed" value="$(arg seed)"/>
+    <arg name="required" value="$(arg required)"/>
   </include>
   <!-- last, so that its values win over the defaults and the arguments above -->
   <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>

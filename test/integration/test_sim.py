@@ -99,15 +99,7 @@ def test_topics_types_frames_rates(sim):
         log.unregister()
 
 
-def test_encoder_rate(sim):
-    """The encoder message has no header: counted between two pauses (PausedSpan)."""
-    enc = TopicLog("/diff_wheels/vel", Float32MultiArray, keep=False, queue_size=None)
-    wait_until(lambda: enc.count, 60, "encoder")
-    with PausedSpan([enc]) as span:
-        wait_sim(3.0)
-    assert span.duration >= 3.0
-    assert span.rate(enc) == pytest.approx(200.0, rel=RATE_TOLERANCE)
-    enc.unregister()
+# /diff_wheels/vel at 200 Hz: test/rostest/sim_topics.test (hztest), run by test_rostest.py
 
 
 def test_world_markers_contacts_rtf_and_static_tf(sim):
