@@ -185,8 +185,11 @@ def test_rotated_and_shifted_grid_plans_in_the_planning_frame():
 
     def place(p):
         return (1.0 + c * p[0] - s * p[1], -2.0 + s * p[0] + c * p[1])
-    a = gp.GlobalPlanner().plan(grid, (1.8, 2.0), (3.5, 2.0))
-    b = gp.GlobalPlanner().plan(moved, place((1.8, 2.0)), place((3.5, 2.0)))
+    # start and goal at cell centres: on a cell boundary (1.8 m = 36 cells) the rounding
+    # of the rotation picks either cell, and the two plans start from different cells
+    start, goal = (1.825, 2.025), (3.525, 2.025)
+    a = gp.GlobalPlanner().plan(grid, start, goal)
+    b = gp.GlobalPlanner().plan(moved, place(start), place(goal))
     assert b.ok and b.length == pytest.approx(a.length, rel=1e-6)
     assert np.allclose(b.points[-1], place(a.points[-1]), atol=1e-9)
 
