@@ -7,6 +7,7 @@ short_mission.test is not run here: test_navigation.py's short mission runs the 
 582 mission and checks more. The hztest files replace test_sim.py's encoder-rate test.
 """
 import os
+import re
 import subprocess
 
 import pytest
@@ -24,4 +25,8 @@ def test_rostest_file_passes(ros_env, tmp_path, name):
                          stdin=subprocess.DEVNULL)
     text = out.stdout + out.stderr
     assert out.returncode == 0, text[-4000:]
-    assert "FAILURES" not in text and "ERROR" not in text.split("SUMMARY")[-1], text[-4000:]
+    summary = re.sub(r"\x1b\[[0-9;]*m", "", text.split("SUMMARY")[-1])   # no colours
+    counts = {k: int(v) for k, v in re.findall(r"\* (TESTS|ERRORS|FAILURES): (\d+)", summary)}
+    assert "RESULT: SUCCESS" in summary, text[-4000:]
+    assert counts.get("TESTS", 0) >= 1 and counts.get("ERRORS") == 0 \
+        and counts.get("FAILURES") == 0, text[-4000:]

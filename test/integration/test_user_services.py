@@ -18,6 +18,7 @@ from std_srvs.srv import Empty
 from apf_explorer.testing.probe import TopicLog, wait_sim, wait_until
 
 MOTION_TOLERANCE = 0.05
+BODY_TOLERANCE = 0.10       # [-] the body's v, w in a driving turn: the wheels slip
 PLACE_TOLERANCE, PLACE_YAW_TOLERANCE = 0.02, 0.02   # [m], [rad]
 ROBOT = "pioneer2dx_apf"       # urdf/robot.urdf.xacro's <robot name>
 
@@ -69,17 +70,26 @@ def call(name, srv_type, *args, **kwargs):
 def test_cmd_vel_speed_and_yaw_rate_reached(stack):
     at_rest(stack)
     gt = stack["gt"]
+    enc = TopicLog("/diff_wheels/vel", Float32MultiArray, keep=False)
     hold_twist(stack["cmd"], twist(0.4, 0.8), 2.0)      # 1 s to settle, then measure
-    speeds = []
+    speeds, wheels = [], []
     start = rospy.get_time()
     while rospy.get_time() < start + 1.0:
         stack["cmd"].publish(twist(0.4, 0.8))
         speeds.append((gt.last.twist.twist.linear.x, gt.last.twist.twist.angular.z))
+        wheels.append(tuple(enc.last.data))
         wait_sim(0.02)
+    enc.unregister()
     v = sum(s[0] for s in speeds) / len(speeds)
     w = sum(s[1] for s in speeds) / len(speeds)
-    assert v == pytest.approx(0.4, rel=MOTION_TOLERANCE)
-    assert w == pytest.approx(0.8, rel=MOTION_TOLERANCE)
+    left = sum(s[0] for s in wheels) / len(wheels)
+    right = sum(s[1] for s in wheels) / len(wheels)
+    # the wheels turn at the Twist's inverse kinematics (eqs. 44-45: r = 0.1 m, L = 0.4 m)
+    assert left == pytest.approx((0.4 - 0.8 * 0.2) / 0.1, rel=MOTION_TOLERANCE), wheels[-5:]
+    assert right == pytest.approx((0.4 + 0.8 * 0.2) / 0.1, rel=MOTION_TOLERANCE), wheels[-5:]
+    # the body follows within the slip of a turn that drives forward (the caster drags)
+    assert v == pytest.approx(0.4, rel=BODY_TOLERANCE), (v, w)
+    assert w == pytest.approx(0.8, rel=BODY_TOLERANCE), (v, w)
 
 
 def test_cmd_vel_stops_after_the_command_timeout(stack):
@@ -101,13 +111,25 @@ def test_a_non_finite_twist_is_dropped(stack):
 
 def test_the_latest_of_cmd_vel_and_the_wheel_topics_wins(stack):
     gt = stack["gt"]
+    enc = TopicLog("/diff_wheels/vel", Float32MultiArray, keep=False)
+
+    def wheels_near(left, right):
+        got = enc.last.data
+        return (got[0] == pytest.approx(left, rel=MOTION_TOLERANCE, abs=0.05)
+                and got[1] == pytest.approx(right, rel=MOTION_TOLERANCE, abs=0.05)), got
     hold_twist(stack["cmd"], twist(0.4), 1.0)
     assert gt.last.twist.twist.linear.x == pytest.approx(0.4, rel=MOTION_TOLERANCE)
+    ok, got = wheels_near(4.0, 4.0)
+    assert ok, got
     stack["wheels"].hold(-3.0, 3.0, 1.0)               # turn on the spot at 1.5 rad/s
+    ok, got = wheels_near(-3.0, 3.0)                   # the wheel topics' command, not 4, 4
+    assert ok, got
     assert gt.last.twist.twist.angular.z == pytest.approx(1.5, rel=MOTION_TOLERANCE)
-    assert abs(gt.last.twist.twist.linear.x) < 0.02
-    hold_twist(stack["cmd"], twist(0.0, -0.5), 1.0)    # and cmd_vel again
+    hold_twist(stack["cmd"], twist(0.0, -0.5), 1.0)    # and cmd_vel again: -/+ 0.5 * 0.2 / 0.1
+    ok, got = wheels_near(1.0, -1.0)
+    assert ok, got
     assert gt.last.twist.twist.angular.z == pytest.approx(-0.5, rel=MOTION_TOLERANCE)
+    enc.unregister()
     at_rest(stack)
 
 
