@@ -1,9 +1,11 @@
 """bench/rtf's figures are the machine's own (issue 13): over its window, the CPU of the
 stack's processes plus the benchmark's own agrees with the busy time the kernel counted
-for the whole machine (/proc/stat) within 10 %, and the budget table covers every row.
+for the whole machine (/proc/stat), less what the machine's other processes were seen to
+use in the window, within 10 %; and the budget table covers every row.
 
-A short window of the full mission stack (marker 8, recording on). The suite runs one
-test at a time, so the stack is what the machine does during the window; the goals
+A short window of the full mission stack (marker 8, recording on). The other processes
+are taken out so that a load beside the suite (a CI machine's) does not fail it; a node
+missing from the table still does (it is below the launch, so not among the others). The goals
 themselves (0.6 CPU s per simulated s, a real-time factor of 3) are the benchmark's
 verdict, not this test's: it asserts only what holds on any machine."""
 import json

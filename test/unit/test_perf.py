@@ -206,3 +206,29 @@ def test_the_speed_sampler_measures_while_the_window_runs():
     text = "\n".join(perf.format_budgets(table))
     assert "20.0 before, 30.0 after the window, 12.5 in it" in text
     assert perf.table_json(table)["reference_speed_during"] == 12.5
+
+
+def test_other_processes_load_is_measured_and_left_out_of_the_accounting(tmp_path):
+    before_dir, after_dir = tmp_path / "before", tmp_path / "after"
+    before_dir.mkdir()
+    after_dir.mkdir()
+    bench = (400, 1, "bench", ["python3", "bench/rtf"], 70)
+    kernel = (2, 0, "kthreadd", [], 50)
+    fake_proc(before_dir, STACK + [bench])
+    grown = [p[:4] + (p[4] + 1000,) for p in STACK]          # every process used 10 s more
+    fake_proc(after_dir, grown + [bench, (500, 1, "make", ["make", "test-unit"], 300)])
+    (before_dir / "2").mkdir()
+    (before_dir / "2" / "stat").write_text(stat_line(2, "kthreadd", 0, 50, 0, start=20))
+    (before_dir / "2" / "cmdline").write_bytes(b"")
+    r0 = perf.outside(perf.read_all(str(before_dir)), [100, 200], exclude=(400,))
+    r1 = perf.outside(perf.read_all(str(after_dir)), [100, 200], exclude=(400,))
+    assert set(r0) == {300} and set(r1) == {300, 500}      # not the stack, bench, kernel
+    assert kernel[0] not in r0
+    # pid 300 grew by 10 s; 500 started in the window: all its 3 s are the window's
+    assert perf.others_cpu(r0, r1) == pytest.approx(13.0)
+    reused = {300: (1, 99.0)}                              # a pid reused: all of the new one
+    assert perf.others_cpu(reused, r1) == pytest.approx(r1[300][1] + 3.0)
+    table = _table(WITHIN, machine=8.0, bench=0.5)         # rows 5.0 + 0.5 own
+    table.others_cpu = 2.5
+    assert table.accounting == pytest.approx(1.0)
+    assert "2.5 of it other processes'" in "\n".join(perf.format_budgets(table))

@@ -210,6 +210,37 @@ def discover(procs, roots):
     return found
 
 
+def outside(procs, roots, exclude=()):
+    """{pid: (starttime, cpu s)} of the user processes in ``procs`` that are neither
+    below the ``roots`` nor in ``exclude`` (the benchmark itself): the rest of the
+    machine's load. Kernel threads (no command line) are left out: part of their work is
+    the stack's (its sockets), so they stay in the machine's figure."""
+    kids = children_map(procs)
+    inside, todo = set(exclude), list(roots)
+    while todo:
+        pid = todo.pop()
+        if pid not in inside:
+            inside.add(pid)
+            todo.extend(kids.get(pid, ()))
+    return {pid: (p.stat.starttime, p.stat.cpu) for pid, p in procs.items()
+            if pid not in inside and p.cmdline}
+
+
+def others_cpu(before, after):
+    """CPU seconds the processes outside the stack used between two :func:`outside`
+    readings: the growth of each one seen twice (children that ended and were waited for
+    included), and all of one that started in between. A process that both started
+    and ended in between is not seen (its parent's waited-for time is, if it waits)."""
+    total = 0.0
+    for pid, (start, cpu) in after.items():
+        old = before.get(pid)
+        if old is not None and old[0] == start:
+            total += max(0.0, cpu - old[1])
+        else:                        # new, or a reused pid
+            total += cpu
+    return total
+
+
 def snapshot(nodes, root="/proc"):
     """{label: cpu seconds} of the ``nodes`` now; a process that is gone or whose pid
     was reused reads None."""
@@ -242,16 +273,19 @@ class CostTable:
     speed: Optional[tuple] = None         # reference_speed() before and after the window
     speed_during: Optional[float] = None  # its mean in the window (SpeedSampler)
     bench_cpu: Optional[float] = None     # [s CPU] the benchmark process's own
+    others_cpu: float = 0.0               # [s CPU] processes outside the stack (others_cpu)
 
     @property
     def accounting(self):
-        """(rows + the benchmark's own CPU) / the machine's busy time in the window: 1.0
-        when the table accounts for all the work the machine did (nothing else running);
-        None without the machine's figure."""
+        """(rows + the benchmark's own CPU) / the machine's busy time in the window less
+        what the other processes on the machine were seen to use (:func:`others_cpu`):
+        1.0 when the table accounts for all the stack's work; None without the
+        machine's figure."""
         if not self.machine_cpu:
             return None
         own = sum(r.cpu for r in self.rows) + (self.bench_cpu or 0.0)
-        return own / self.machine_cpu
+        rest = self.machine_cpu - (self.others_cpu or 0.0)
+        return own / rest if rest > 0 else None
 
     @property
     def real_time_factor(self):
@@ -363,9 +397,11 @@ def format_budgets(table, budgets=BUDGETS):
                      % (table.speed + (during,)))
     acc = table.accounting
     if acc is not None:
-        lines.append("machine accounting (/proc/stat): %.1f CPU s busy in the window; the "
-                     "rows and this benchmark's own %.1f s account for %.1f %% of it%s"
-                     % (table.machine_cpu, table.bench_cpu or 0.0, 100.0 * acc,
+        lines.append("machine accounting (/proc/stat): %.1f CPU s busy in the window, %.1f "
+                     "of it other processes'; the rows and this benchmark's own %.1f s "
+                     "account for %.1f %% of the rest%s"
+                     % (table.machine_cpu, table.others_cpu or 0.0, table.bench_cpu or 0.0,
+                        100.0 * acc,
                         "" if abs(acc - 1.0) <= ACCOUNTING_TOLERANCE else
                         " (more than %.0f %% off: another load on the machine?)"
                         % (100 * ACCOUNTING_TOLERANCE)))
@@ -412,6 +448,7 @@ def table_json(table, machine=None, extra=None):
         "ended_during_window": table.missing,
         "machine_busy_cpu_s": table.machine_cpu,
         "bench_cpu_s": table.bench_cpu,
+        "others_cpu_s": table.others_cpu,
         "accounting": table.accounting,
         "reference_speed_before_after": list(table.speed) if table.speed else None,
         "reference_speed_during": table.speed_during,
@@ -550,6 +587,8 @@ def measure(run, start, duration, wall_timeout, expected=()):
     t0, w0 = run.sim_time, time.monotonic()
     m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
+    me = (os.getpid(),)
+    rest0 = outside(read_all(), run.roots(), me)
     sampler = SpeedSampler()
     sampler.start()
     try:
@@ -559,6 +598,7 @@ def measure(run, start, duration, wall_timeout, expected=()):
     after = snapshot(nodes)
     t1, w1 = run.sim_time, time.monotonic()
     m1, own1 = machine_busy(), time.process_time()
+    rest1 = outside(read_all(), run.roots(), me)
     if not reached:
         notes.append("the launch ended at %.1f s simulated, before the window's end" % t1)
     names = {n.node for n in nodes}
@@ -569,6 +609,7 @@ def measure(run, start, duration, wall_timeout, expected=()):
                          % " or ".join(alternatives))
     table = cost_table(nodes, before, after, t1 - t0, w1 - w0)
     table.machine_cpu, table.bench_cpu = m1 - m0, own1 - own0
+    table.others_cpu = others_cpu(rest0, rest1)
     table.speed = (speed0, reference_speed())
     table.speed_during = sampler.mean()
     return table, nodes, notes
