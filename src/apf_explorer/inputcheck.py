@@ -44,7 +44,7 @@ class Refusals:
 
 
 def _finite(values):
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))     # map of a builtin: no generator frames
 
 
 def pose_problem(position, orientation, linear=None, max_abs_position=1000.0,
@@ -55,15 +55,15 @@ def pose_problem(position, orientation, linear=None, max_abs_position=1000.0,
         return "non-finite position %r" % (tuple(position),)
     if not _finite(orientation):
         return "non-finite orientation %r" % (tuple(orientation),)
-    if sum(q * q for q in orientation) < 1e-12:
+    if math.hypot(*orientation) < 1e-6:
         return "zero quaternion (no rotation)"
     if linear is not None and not _finite(linear):
         return "non-finite velocity %r" % (tuple(linear),)
-    far = max(abs(v) for v in position)
+    far = max(map(abs, position))
     if far > max_abs_position:
         return "position %r beyond %.0f m of the origin" % (tuple(position), max_abs_position)
     if linear is not None:
-        speed = math.sqrt(sum(v * v for v in linear))
+        speed = math.hypot(*linear)
         if speed > max_speed:
             return "speed %.3g m/s above %.3g m/s" % (speed, max_speed)
     return None

@@ -84,6 +84,58 @@ class SimTicker:
         return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
 
 
+def _now_ns():
+    """rospy's current time in integer nanoseconds, without building a Time object."""
+    t = rospy.rostime.get_rostime()
+    return t.secs * 1000000000 + t.nsecs
+
+
+class SimRate:
+    """``rospy.Rate`` with the same behaviour (the next wake-up one period after the
+    last, a reset after two periods late, ROSTimeMovedBackwardsException and
+    ROSInterruptException as rospy.sleep raises them), in integer nanoseconds: rospy's
+    Rate builds and compares genpy Time and Duration objects at every wake-up of the
+    time condition (every /clock message), a sixth of the navigation node's CPU in a
+    profile of a mission. A SimTicker runs missed ticks; this, like rospy.Rate, skips
+    them, for loops whose every cycle works on the latest inputs."""
+
+    def __init__(self, hz):
+        if not hz > 0:
+            raise ValueError("rate must be > 0")
+        self.period = int(1e9 / hz)
+        self.last = _now_ns()
+
+    def sleep(self):
+        cond = rospy.rostime.get_rostime_cond()
+        curr = now = _now_ns()
+        if self.last > curr:
+            self.last = curr
+        remaining = self.last + self.period - curr
+        if rospy.rostime.is_wallclock():          # no simulated time: rospy's own sleep
+            rospy.sleep(remaining * 1e-9)
+            self.last += self.period
+            if curr - self.last > 2 * self.period:
+                self.last = curr
+            return
+        while now == 0 and not rospy.is_shutdown():   # time not started (as rospy.sleep)
+            with cond:
+                cond.wait(0.3)
+            now = _now_ns()
+        start = now
+        target = start + remaining
+        while start <= now < target and not rospy.is_shutdown():
+            with cond:
+                cond.wait(0.5)
+            now = _now_ns()
+        if now < start:
+            raise rospy.exceptions.ROSTimeMovedBackwardsException((start - now) * 1e-9)
+        if rospy.is_shutdown():
+            raise rospy.exceptions.ROSInterruptException("ROS shutdown request")
+        self.last += self.period
+        if curr - self.last > 2 * self.period:     # late by two periods: start again
+            self.last = curr
+
+
 class Thinning:
     """Which messages of a stream go to a subscriber that asked for ``rate`` [Hz]: the
     first message of each tick of that rate in simulated time (phase-locked to t = 0,

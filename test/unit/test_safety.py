@@ -236,6 +236,26 @@ def test_catchup_waits_for_a_late_message_and_no_false_stop_follows():
     assert watch.check(clock.t) is None and not watch.active
 
 
+def test_catchup_does_not_wait_for_messages_received_before_its_clock_moved():
+    """A deadlock seen in bench/rtf (a 1 s give-up, the whole stack held): /odom stamped
+    48.000 .. 48.030 arrived while this node's clock still read 47.990, then the clock
+    jumped to 48.030. Counted from their receipt (47.990) they are 0.04 old, above the
+    30 ms hold age, but nothing newer can come: the odometry needs the simulator's next
+    tick, and the lockstep holds the simulator for this cycle's setpoint. The wait reads
+    the stamps: the 48.030 message is here, nothing to wait for."""
+    watch = InputWatch(LIMIT, ('/odom', '/scan'), report_period=2.0, give_up=GIVE_UP)
+    for k in range(7):
+        watch.seen('/odom', 47.990, 48.0 + 0.005 * k)
+    watch.seen('/scan', 47.990, 48.0)
+    catchup = CatchUp(watch, ('/odom', '/scan'), {'/odom': 0.03, '/scan': 0.1}, 1.0)
+    assert watch.age('/odom', 48.030) == pytest.approx(0.04)    # the stop's age: receipt
+    assert catchup.lagging(48.030) == []
+    cond = threading.Condition(threading.Lock())
+    with cond:
+        assert catchup.wait(cond, lambda: 48.030, lambda: False) == 0.0
+    assert catchup.lagging(48.065) == ['/odom']     # the newest, 48.030, is 35 ms old
+
+
 def test_catchup_without_the_wait_the_same_lag_is_a_stop():
     """The case the wait exists for: the same timing with no wait stops the wheels."""
     watch, _, _, _ = _catchup()

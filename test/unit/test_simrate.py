@@ -6,7 +6,7 @@ import pytest
 import rospy
 import rospy.rostime
 
-from apf_explorer.simrate import SimTicker, TimeJumpedBack, set_sim_time
+from apf_explorer.simrate import SimRate, SimTicker, TimeJumpedBack, set_sim_time
 
 
 @pytest.fixture
@@ -151,3 +151,64 @@ def test_only_subscribers_that_asked_are_thinned_at_their_rate_for_the_topic():
     assert sorted(asked) == ["/mission_recorder", "/odometry", "/record_99"]
     listener.peer_subscribe("/imu", None, None)   # a later connection: each read once
     assert len(asked) == 3 and isinstance(impl.connections[1], _ThinnedConnection)
+
+
+class _ClockCond:
+    """A stand-in for rospy's time condition: each wait is one /clock message ``step``
+    [ns] later, so a sleep's wake-ups are the same on any machine."""
+
+    def __init__(self, step):
+        self.step = step
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def wait(self, timeout=None):
+        t = rospy.rostime.get_rostime()
+        set_sim_time(rospy.Time(nsecs=t.secs * 1000000000 + t.nsecs + self.step))
+
+
+def _wakeups(make_rate, work_ns, monkeypatch, step=1000000, start=3000000000):
+    """Simulated times [ns] after each sleep of a loop whose i-th cycle takes
+    ``work_ns[i]`` of simulated time, clock messages every ``step`` ns."""
+    monkeypatch.setattr(rospy.rostime, "get_rostime_cond", lambda: _ClockCond(step))
+    set_sim_time(rospy.Time(nsecs=start))
+    rate = make_rate(100.0)
+    out = []
+    for w in work_ns:
+        t = rospy.rostime.get_rostime()
+        set_sim_time(rospy.Time(nsecs=t.secs * 1000000000 + t.nsecs + w))
+        rate.sleep()
+        t = rospy.rostime.get_rostime()
+        out.append(t.secs * 1000000000 + t.nsecs)
+    return out
+
+
+def test_sim_rate_wakes_when_rospy_rate_does(sim_clock, monkeypatch):
+    # on time, a late cycle (15 ms of a 10 ms period), one three periods late (reset),
+    # then on time again; clock messages every 1 ms and, second case, every 5 ms
+    work = [2000000, 2000000, 15000000, 1000000, 1000000, 35000000, 3000000, 0, 9999999]
+    for step in (1000000, 5000000):
+        ours = _wakeups(SimRate, work, monkeypatch, step)
+        theirs = _wakeups(rospy.Rate, work, monkeypatch, step)
+        assert ours == theirs
+        if step == 1000000:      # every period on the tick; late by 15: the next is 3.035;
+            assert ours[:6] == [3010000000, 3020000000, 3035000000, 3040000000, 3050000000,
+                                3085000000]      # ... 3 periods late: starts again there
+            assert ours[6] == 3095000000
+
+
+def test_sim_rate_raises_as_rospy_when_time_moves_back(sim_clock, monkeypatch):
+    class Back(_ClockCond):
+        def wait(self, timeout=None):
+            set_sim_time(rospy.Time.from_sec(1.0))
+    monkeypatch.setattr(rospy.rostime, "get_rostime_cond", lambda: Back(0))
+    set_sim_time(rospy.Time.from_sec(5.0))
+    rate = SimRate(100.0)
+    with pytest.raises(rospy.exceptions.ROSTimeMovedBackwardsException):
+        rate.sleep()
+    with pytest.raises(ValueError):
+        SimRate(0.0)

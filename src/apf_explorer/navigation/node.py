@@ -83,7 +83,7 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              parse_rooms)
 from apf_explorer.navigation import result as mission_result
 from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
-from apf_explorer.simrate import request_rates, synchronous_publisher
+from apf_explorer.simrate import SimRate, request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.geometry import quaternion_yaw
 # global fallback on /map (issue 14)
@@ -557,7 +557,7 @@ class NavigationNode(object):
         rospy.loginfo("navigation: lidar %s at (%.3f, %.3f, %.3f) in %s", frame,
                       self._laser_pose[0], self._laser_pose[1], self._laser_pose[2],
                       self.cfg['base_frame'])
-        rate = rospy.Rate(self.cfg['planner_rate'])
+        rate = SimRate(self.cfg['planner_rate'])
         nominal = 1.0 / self.cfg['planner_rate']
         last_t = None
         next_viz = 0.0
@@ -627,7 +627,7 @@ class NavigationNode(object):
     def _controller_loop(self):
         if not self._wait_inputs(need_scan=False):
             return
-        rate = rospy.Rate(self.cfg['controller_rate'])
+        rate = SimRate(self.cfg['controller_rate'])
         nominal = 1.0 / self.cfg['controller_rate']
         sp_msg = Odometry()
         sp_msg.header.frame_id = self.cfg['odom_frame']
@@ -636,7 +636,14 @@ class NavigationNode(object):
         last_t = None
         while not rospy.is_shutdown() and not self._finished.is_set():
             with self._lock:    # inputs still on their way: before this cycle's setpoint
+                gave_up = self.catchup.gave_up
                 self.catchup.wait(self._arrived, rospy.get_time, rospy.is_shutdown)
+                gave_up = self.catchup.gave_up > gave_up
+            if gave_up:
+                rospy.logwarn("navigation: %s not received within %.1f s of wall time at "
+                              "%.3f s simulated: going on without waiting for it"
+                              % (" and ".join(self.catchup.last_given_up),
+                                 self.catchup.wall_limit, rospy.get_time()))
             now = rospy.get_time()
             dt = nominal if last_t is None else min(max(now - last_t, 0.0), 5.0 * nominal)
             last_t = now
@@ -770,7 +777,8 @@ class NavigationNode(object):
             result['input_stops'] = self.watch.stops
             result['input_waits'] = {'cycles': self.catchup.waits,
                                      'wall_s': round(self.catchup.waited, 3),
-                                     'gave_up': self.catchup.gave_up}
+                                     'gave_up': self.catchup.gave_up,
+                                     'given_up': dict(self.catchup.given_up)}
         rospy.loginfo("navigation: %s", json.dumps(
             {k: v for k, v in result.items() if k != 'minima'}))
         self.p_result.publish(String(mission_result.dumps(result)))

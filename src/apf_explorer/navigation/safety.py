@@ -57,6 +57,7 @@ class InputWatch:
             raise ValueError("give_up=%r must exceed every limit %r" % (give_up, self.limits))
         self.report_period = float(report_period)
         self._last = {n: None for n in self.names}   # name -> time it counts from [s]
+        self._stamp = {n: None for n in self.names}  # name -> newest stamp (or receipt)
         self.start = None
         self._wall_start = None
         self.active = False          # the wheels are held at zero
@@ -71,6 +72,9 @@ class InputWatch:
         t = receipt if stamp is None else min(receipt, stamp)
         prev = self._last[name]
         self._last[name] = t if prev is None else max(prev, t)
+        newest = receipt if stamp is None else stamp
+        prev = self._stamp[name]
+        self._stamp[name] = newest if prev is None else max(prev, newest)
         if name in self.wall_limits:
             self._wall_last[name] = self._wall_clock()
 
@@ -93,6 +97,13 @@ class InputWatch:
         if last is None:
             return now - (self.start if self.start is not None else now)
         return now - last
+
+    def stamp_age(self, name, now):
+        """``now`` less the newest stamp of ``name`` [s] as sent (a stamp ahead of this
+        node's clock is not clamped to its receipt, unlike :meth:`age`); None if never
+        received. What :class:`CatchUp` asks: has the message of this time arrived?"""
+        stamp = self._stamp[name]
+        return None if stamp is None else now - stamp
 
     def stale(self, now):
         """(name, age) of the first input older than the limit, or None (no side effect
@@ -171,6 +182,12 @@ class CatchUp:
     lockstep's hold on the odometry: the simulator, held for the setpoint, cannot run
     ahead of the odometry the controller used, so /odom need not be a lockstep topic
     of its own (100 messages a simulated second fewer for both processes).
+
+    Whether a message is late is judged on its stamp (:meth:`InputWatch.stamp_age`), not
+    on the stop's receipt-clamped age: /odom of 48.00 .. 48.03 received while this
+    node's clock still read 47.99 is not late when the clock jumps to 48.03, and waiting
+    for a newer one would wait for what the held simulator cannot make (a 1 s give-up
+    of the whole stack, seen several times a minute in bench/rtf).
     """
 
     def __init__(self, watch, names, hold_age, wall_limit, wall_clock=time.monotonic):
@@ -185,6 +202,8 @@ class CatchUp:
         self.waits = 0               # cycles that waited
         self.waited = 0.0            # [s wall] in all
         self.gave_up = 0             # waits that ended at wall_limit
+        self.given_up = {}           # input -> times a wait for it ended at wall_limit
+        self.last_given_up = ()      # the inputs of the last wait that ended so
 
     def seen(self, name):
         """A message of ``name`` was received (call under the same lock as the wait)."""
@@ -195,7 +214,8 @@ class CatchUp:
         watch = self.watch
         return [n for n in self.names if n not in self._given_up
                 and watch.received(n)
-                and self.hold_age[n] < watch.age(n, now) <= watch.limits[n]]
+                and self.hold_age[n] < watch.stamp_age(n, now)
+                and watch.age(n, now) <= watch.limits[n]]
 
     def wait(self, cond, clock, is_shutdown, poll=0.005):
         """Wait while an input lags (see the class); ``cond``: a threading.Condition held
@@ -213,6 +233,9 @@ class CatchUp:
             elif wall - start >= self.wall_limit:
                 self._given_up.update(lag)
                 self.gave_up += 1
+                for name in lag:
+                    self.given_up[name] = self.given_up.get(name, 0) + 1
+                self.last_given_up = tuple(lag)
                 break
             cond.wait(poll)
         if start is None:
