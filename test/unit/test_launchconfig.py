@@ -17,8 +17,9 @@ NODE_MODULES = {
     "aruco_marker_publisher": "vision/node.py", "mobile_navigation_node": "navigation/node.py",
     "mission_supervisor": "supervisor.py", "path_publisher": "viz/paths.py",
     "fault_injector": "faults/node.py"}
-#: a parameter read through the getter: checked(get, '~name', ...), pos(g, '~name', ...)
-READ = re.compile(r"\((?:get|get_param|g), *['\"]~([A-Za-z_]\w*)['\"]")
+#: a parameter read through the getter: checked(get, '~name', ...), pos(g, '~name', ...),
+#: or declared in the node's schema: Param('name', ...)
+READ = re.compile(r"(?:\((?:get|get_param|g), *['\"]~|Param\(['\"])([A-Za-z_]\w*)['\"]")
 
 
 def nodes(name):

@@ -46,15 +46,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Report values (section 6.1.4 and eqs. 21, 25, 35); dt is the 10 ms sample time.
-REPORT_GAINS = dict(k_a=1.6, k_r=0.08, k_d=2.5, eta_0=2.0, gamma=2.0,
-                    sector=math.pi / 2.0, switch_radius=1.0, dt=0.01,
-                    lm_force=0.05, lm_potential=0.5)
-
 
 @dataclass
 class ApfGains:
-    """Gains and thresholds of the planner (defaults: the report's)."""
+    """Gains and thresholds of the planner; the defaults are the report's (section 6.1.4,
+    eqs. 21, 25, 35; dt the 10 ms sample time), as config/navigation.yaml's
+    ``profiles: report`` (held equal by test_paramschema)."""
     k_a: float = 1.6            # attractive gain, eqs. (17)-(20)
     k_r: float = 0.08           # repulsive gain, eqs. (25), (26)
     k_d: float = 2.5            # damping gain k, eq. (34) [1/s]

@@ -83,6 +83,8 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
                                              parse_rooms)
 from apf_explorer.navigation import result as mission_result
 from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
+from apf_explorer.paramschema import FrameId, Param, Schema
+from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION
 from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.geometry import quaternion_yaw
@@ -114,137 +116,296 @@ def profiled(get_param, profile):
     return get
 
 
+#: config/navigation.yaml's rooms (worlds/rooms.world's three)
+ROOMS = [{'name': 'room1', 'goal': [7.8, -2.5], 'direction': [0.0, -1.0], 'max_steps': 8},
+         {'name': 'room2', 'goal': [-7.5, -1.5], 'direction': [0.0, -1.0], 'max_steps': 8},
+         {'name': 'room3', 'goal': [7.5, 8.0], 'direction': [0.0, -1.0], 'max_steps': 8}]
+
+SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
+    Param('profile', 'default', str, '', "default, or a profile of ~profiles whose "
+          "entries replace the parameters' values (launch arg)", choices=PROFILES,
+          in_yaml=False),
+    Param('marker_id', '', None, '', "the id to search for, an integer in 0..1023; "
+          "empty or ask = ask on the terminal (launch arg; resolve_marker_id)", in_yaml=False),
+    Param('planner_rate', 100.0, float, 'Hz',
+          "simulated time; the report's planner thread", above=0),
+    Param('controller_rate', 100.0, float, 'Hz',
+          "simulated time; the report's controller thread (Ts 10 ms)", above=0),
+    Param('max_dt_factor', 5.0, float, '-',
+          "a late cycle integrates at most this many nominal periods", minimum=1.0),
+    Param('stale_timeout', 0.3, float, 's',
+          "simulated; odometry or scan older than this stops the wheels", above=0),
+    Param('max_stale_time', 30.0, float, 's',
+          "simulated; an input missing (or stale) this long is lost for good: the mission "
+          "ends aborted, \"no /odom for 30.0 s ...\", the robot stopped (while the wheels are "
+          "held the mission is not stepped, so its max_time would never come)", above=0),
+    Param('odom_wait_age', 0.03, float, 's',
+          "simulated; before a cycle the controller waits", above=0),
+    Param('scan_wait_age', 0.1, float, 's',
+          "simulated; ... and for a /scan older than this", above=0),
+    Param('input_wait_wall', 1.0, float, 's wall',
+          "... at most this long; an input given up on is not waited for until it returns",
+          above=0),
+    Param('warn_period', 2.0, float, 's',
+          "throttle period of repeated warnings (and of the stopped status line's age while "
+          "the stop lasts)", above=0),
+    Param('markers_stale_timeout', 2.0, float, 's',
+          "simulated; the ArUco id list (one per 10 Hz camera frame, empty when nothing is "
+          "read) older than this stops the wheels as stale_timeout does for /odom and /scan,"
+          " and past max_stale_time ends the mission aborted: a dead detector is never "
+          "not_found (longer than stale_timeout: a frame's detection may lag)", above=0),
+    Param('markers_stale_wall', 2.0, float, 's wall',
+          "... and older than this in wall time too: the simulator is not held for the "
+          "detector", above=0),
+    Param('max_abs_position', 1000.0, float, 'm',
+          "an /odom position farther than this from the origin is absurd", above=0),
+    Param('max_input_speed', 10.0, float, 'm/s',
+          "an /odom speed above this is absurd (the robot: ~1 m/s)", above=0),
+    Param('min_valid_fraction', 0.5, float, '-',
+          "a scan with fewer non-NaN ranges than this is missing data",
+          minimum=0.0, maximum=1.0),
+    Param('odom_frame', 'odom', FrameId, '',
+          "frame of /odom's pose, of the goals and of the published setpoints"),
+    Param('base_frame', 'robot_footprint', FrameId, '',
+          "robot frame; the lidar's pose in it comes from tf"),
+    Param('tf_timeout', 10.0, float, 's', "to find the lidar's pose in tf at start", above=0),
+    Param('odom_rate', 0.0, float, 'Hz sim',
+          "/odom as this node asks the odometry for it", minimum=0.0),
+    Param('tf_rate', 5.0, float, 'Hz sim',
+          "/tf from the odometry (only map -> odom is read here, with each /map; "
+          "robot_state_publisher's wheels come whole; 0 = all)", minimum=0.0),
+    Param('seed', 0, int, '', 'random escapes (numpy generator seed)', minimum=0),
+    Param('result_file', '', str, '',
+          "JSON result written at the end; \"\" = none (launch arg)"),
+    Param('rooms', ROOMS, list, '', '', group='mission'),
+    Param('base', [0.0, 0.0], list, 'm', 'start and end of the mission', group='mission'),
+    Param('k_a', 1.7, float, '',
+          "attractive gain (report 1.6); cruise speed ~ k_a / k_d = 0.85 m/s",
+          above=0, group='gains'),
+    Param('k_r', 0.08, float, '', 'repulsive gain (report 0.08)', minimum=0.0, group='gains'),
+    Param('k_d', 2.0, float, '1/s',
+          "damping k, eq. 34 (report 2.5)", minimum=0.0, group='gains'),
+    Param('eta_0', 2.0, float, 'm',
+          "range of influence of the fake obstacles (report 2)", above=0, group='gains'),
+    Param('gamma', 2.0, float, '',
+          "repulsive exponent, eq. 25 (report 2)", minimum=1.0, group='gains'),
+    Param('sector_deg', 180.0, float, 'deg',
+          "lidar sector ahead that repels", minimum=1.0, maximum=360.0, group='gains'),
+    Param('switch_radius', 1.0, float, 'm',
+          "conic -> paraboloid switch, eq. 21", above=0, group='gains'),
+    Param('max_setpoint_speed', 1.0, float, 'm/s',
+          "clamp of the velocity setpoint (anti wind-up); 0 = none",
+          minimum=0.0, group='gains'),
+    Param('lm_force', 0.05, float, '', 'eq. 35: |f_t| below this ...', above=0, group='gains'),
+    Param('lm_potential', 0.5, float, '',
+          "eq. 35: ... while U_t is above this", minimum=0.0, group='gains'),
+    Param('lm_grace', 1.0, float, 's',
+          "\"not at the start\": eq. 35 is ignored this long after a reset",
+          minimum=0.0, group='gains'),
+    Param('lm_persist', 0.2, float, 's',
+          "eq. 35 must hold this long (0 = one cycle, as the report)",
+          minimum=0.0, group='gains'),
+    Param('b', 0.1, float, 'm',
+          "point B ahead of the wheel axle (report 0.1)", above=0, group='controller'),
+    Param('k1', 0.1, float, '1/s',
+          "position gain on y1 (report 0.1)", minimum=0.0, group='controller'),
+    Param('k2', 0.1, float, '1/s',
+          "position gain on y2 (report 0.1)", minimum=0.0, group='controller'),
+    WHEEL_RADIUS.grouped('controller'),
+    WHEEL_SEPARATION.grouped('controller'),
+    Param('max_wheel_speed', 9.0, float, 'rad/s',
+          "both wheels scaled down together beyond it; 0 = none",
+          minimum=0.0, group='controller'),
+    Param('max_wheel_accel', 30.0, float, 'rad/s^2',
+          "rate limiter (the report's future-work filter); 0 = off",
+          minimum=0.0, group='controller'),
+    Param('arrive_tolerance', 0.3, float, 'm',
+          "a goal is reached within this distance ...", above=0, group='mission'),
+    Param('arrive_speed', 0.15, float, 'm/s',
+          "... at this speed or less", above=0, group='mission'),
+    Param('rotate_speed', 1.4, float, 'rad/s',
+          "w of the 360-degree turn, v = 0 (report 0.5)", above=0, group='mission'),
+    Param('rotate_angle_deg', 360.0, float, 'deg',
+          "one full turn, measured on the odometry yaw",
+          minimum=1.0, maximum=720.0, group='mission'),
+    Param('explore_step', 1.5, float, 'm',
+          "each step moves the goal this far into the room (report 1)",
+          above=0, group='mission'),
+    Param('min_step', 0.4, float, 'm',
+          "if less than this is left before the far side: explored",
+          minimum=0.0, group='mission'),
+    Param('far_side_distance', 1.8, float, 'm',
+          "the robot stops this far from the room's far side (lidar)",
+          minimum=0.0, group='mission'),
+    Param('far_side_width_deg', 10.0, float, 'deg',
+          "half width of the lidar look-up toward the far side",
+          minimum=0.5, maximum=90.0, group='mission'),
+    Param('side_clearance', 1.6, float, 'm',
+          "> 0: zig-zag toward the side walls, stopping this far from them",
+          minimum=0.0, group='mission'),
+    Param('max_lateral', 2.0, float, 'm',
+          "largest zig-zag offset from the arrival point's line",
+          minimum=0.0, group='mission'),
+    Param('explore_leg_timeout', 40.0, float, 's',
+          "an exploration step taking longer turns where it is", minimum=0.0, group='mission'),
+    Param('retrace', True, bool, '',
+          "go back out the way the robot came in (arrival point, then ...)", group='mission'),
+    Param('retrace_distance', 3.5, float, 'm',
+          "... the odometry-path point this far before the arrival",
+          minimum=0.0, group='mission'),
+    Param('pass_tolerance', 0.6, float, 'm',
+          "pass-through waypoints count as reached this close", above=0, group='mission'),
+    Param('escape_back', 1.0, float, 'm',
+          "the \"[\" / \"]\" manoeuvre: back (away from the goal) ...",
+          minimum=0.0, group='mission'),
+    Param('escape_side', 3.0, float, 'm', '... sideways ...', minimum=0.0, group='mission'),
+    Param('escape_forward', 1.0, float, 'm', '... forward', minimum=0.0, group='mission'),
+    Param('escape_side_rule', 'open', str, '',
+          "open (side the lidar sees freer) | report (negative y) | random",
+          choices=('open', 'report', 'random'), group='mission'),
+    Param('escape_speed', 0.3, float, 'm/s',
+          "setpoint speed of the manoeuvre's moves", above=0, group='mission'),
+    Param('escape_stop_range', 0.4, float, 'm',
+          "a move stops when a lidar range toward its direction is below",
+          above=0, group='mission'),
+    Param('escape_stop_width_deg', 45.0, float, 'deg',
+          "half width of \"toward its direction\"",
+          minimum=1.0, maximum=90.0, group='mission'),
+    Param('move_tolerance', 0.15, float, 'm',
+          "a move is complete this close to its end point", above=0, group='mission'),
+    Param('move_timeout', 6.0, float, 's',
+          "beyond its nominal duration a move ends anyway", minimum=0.0, group='mission'),
+    Param('same_radius', 1.0, float, 'm',
+          "a minimum this close to an earlier one (same goal) repeats it",
+          above=0, group='mission'),
+    Param('random_min', 1.0, float, 'm',
+          "random move length on the first repeat: uniform in", above=0, group='mission'),
+    Param('random_max', 2.5, float, 'm',
+          "[random_min, random_max] times the repeat count ...", above=0, group='mission'),
+    Param('random_cap', 6.0, float, 'm', '... at most this', above=0, group='mission'),
+    Param('stall_time', 12.0, float, 's',
+          "no progress toward the goal for this long = trapped; 0 = off",
+          minimum=0.0, group='mission'),
+    Param('stall_progress', 0.3, float, 'm',
+          "the progress that counts", minimum=0.0, group='mission'),
+    Param('max_time', 900.0, float, 's',
+          "simulated; the mission aborts beyond it", above=0, group='mission'),
+    Param('global_fallback', True, bool, '',
+          "false = the report's escapes only", group='mission'),
+    Param('oscillation_window', 6.0, float, 's',
+          "simulated: moved less than oscillation_distance over this",
+          minimum=0.0, group='mission'),
+    Param('oscillation_distance', 0.3, float, 'm',
+          "window (goal farther than switch_radius) = a minimum; 0 = off",
+          minimum=0.0, group='mission'),
+    Param('lookahead', 1.0, float, 'm',
+          "of path ahead of the robot's nearest path point: the APF's goal",
+          above=0, group='mission'),
+    Param('release_distance', 1.0, float, 'm',
+          "the plain APF again once this far from the minimum", above=0, group='mission'),
+    Param('path_deviation', 1.0, float, 'm',
+          "the robot this far from the path: replan", above=0, group='mission'),
+    Param('max_replans', 3, int, '',
+          "detours on one leg that did not get past, before the escapes",
+          minimum=0, group='mission'),
+    Param('detour_eta_0', 0.8, float, 'm',
+          "range of influence of the fake obstacles while a path is followed",
+          minimum=0.0, group='mission'),
+    Param('detour_speed', 0.5, float, 'm/s',
+          "clamp of the velocity setpoint while a path is followed",
+          minimum=0.0, group='mission'),
+    Param('repeat_eta_0', 0.5, float, 'm',
+          "range of influence while following the path from a minimum met twice",
+          minimum=0.0, group='mission'),
+    Param('avoid_radius', 0.75, float, 'm',
+          "disc round a minimum met twice, costlier to plan through ...",
+          minimum=0.0, group='mission'),
+    Param('avoid_cost', 10.0, float, '-',
+          "... by this much per metre, per repeat", minimum=0.0, group='mission'),
+    Param('robot_radius', 0.5, float, 'm',
+          "cells nearer than this to an obstacle are not enterable: the path uses gaps of "
+          "1.0 m and more, those the APF gets through (the robot's half width is 0.225 m, "
+          "its bounding circle 0.31 m; at 0.30 paths led through the 0.9 m between cylinder "
+          "1 and room 1's wall, where the APF stops)", minimum=0.0, group='global_planner'),
+    Param('inflation_margin', 0.3, float, 'm',
+          "beyond robot_radius, a band of cost rising toward obstacles",
+          minimum=0.0, group='global_planner'),
+    Param('margin_cost', 8.0, float, '-',
+          "extra cost per metre at the band's inner edge (0 at its outer)",
+          minimum=0.0, group='global_planner'),
+    Param('unknown_cost', 1.0, float, '-',
+          "extra cost per metre through unknown cells (allowed)",
+          minimum=0.0, group='global_planner'),
+    Param('occupied_threshold', 50, int, '0..100',
+          "a /map cell at or above this is an obstacle (the mapping node publishes 100 "
+          "occupied, 0 free, -1 unknown)", minimum=1, maximum=100, group='global_planner'),
+    Param('start_search_radius', 0.6, float, 'm',
+          "a start inside the lethal band plans from the nearest free cell",
+          minimum=0.0, group='global_planner'),
+    Param('goal_search_radius', 1.0, float, 'm',
+          "a goal inside it is moved to the nearest free cell within this",
+          minimum=0.0, group='global_planner'),
+    Param('viz_rate', 5.0, float, 'Hz',
+          "simulated; /navigation/markers (force arrow, goal, minima)", above=0),
+    Param('force_arrow_scale', 0.5, float, 'm per m/s^2',
+          "length of the force arrow", above=0),
+    Param('path_spacing', 0.1, float, 'm',
+          "between the poses of /navigation/odom_path", above=0),
+    Param('path_every', 5, int, '',
+          "/navigation/odom_path is published every path_every-th markers update", minimum=1),
+], doc="APF planner, I/O-linearization controller and the marker-search mission, "
+       "report chapter 6 (`apf_explorer.navigation.node`).",
+   sections={'profiles': "{name: {parameter: value}}: `profile:=report` takes the values of "
+             "`profiles/report` (the report's exact gains) over the parameters' own."})
+
+#: read in degrees, used in radians: parameter -> the name the cores take
+_DEGREES = {'sector_deg': 'sector', 'rotate_angle_deg': 'rotate_angle',
+            'far_side_width_deg': 'far_side_width', 'escape_stop_width_deg': 'escape_stop_width'}
+
+
 def read_params(get_param):
-    """Read and check every private parameter except ~marker_id; returns a dict.
+    """Read and check every private parameter (:data:`SCHEMA`; ~marker_id is
+    :func:`resolve_marker_id`'s); returns a dict, the cores' arguments grouped in
+    ``gains``, ``controller``, ``mission`` and ``global_planner``.
 
     Raises :class:`apf_explorer.params.ParamError` (one line) on a bad value.
     """
-    profile = params.checked(get_param, '~profile', 'default', str, choices=PROFILES)
+    profile = SCHEMA['profile'].check(get_param('~profile', 'default'))
     if profile != 'default' and get_param('~profiles/' + profile, _MISSING) is _MISSING:
         raise params.ParamError("parameter ~profile=%r: no ~profiles/%s in the parameter "
                                 "server (load config/navigation.yaml)" % (profile, profile))
-    g = profiled(get_param, profile)
-    pos, chk = params.positive, params.checked
-    p = {'profile': profile}
-    p['planner_rate'] = pos(g, '~planner_rate', 100.0)
-    p['controller_rate'] = pos(g, '~controller_rate', 100.0)
-    p['stale_timeout'] = pos(g, '~stale_timeout', 0.3)
-    # issue 15: the ArUco id list is an input like /odom and /scan, with its own limit
-    p['markers_stale_timeout'] = pos(g, '~markers_stale_timeout', 2.0)
-    p['markers_stale_wall'] = pos(g, '~markers_stale_wall', 2.0)
-    p['max_stale_time'] = pos(g, '~max_stale_time', 30.0)
+    v = SCHEMA.read(profiled(get_param, profile))
+    v['profile'] = profile
     for key in ('stale_timeout', 'markers_stale_timeout'):
-        if p['max_stale_time'] <= p[key]:
+        if v['max_stale_time'] <= v[key]:
             raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
-                                    "~%s=%r [s]" % (p['max_stale_time'], key, p[key]))
-    # the controller's wait for /odom and /scan still on their way (safety.CatchUp)
-    p['odom_wait_age'] = pos(g, '~odom_wait_age', 0.03)
-    p['scan_wait_age'] = pos(g, '~scan_wait_age', 0.1)
-    p['input_wait_wall'] = pos(g, '~input_wait_wall', 1.0)
+                                    "~%s=%r [s]" % (v['max_stale_time'], key, v[key]))
     for key in ('odom_wait_age', 'scan_wait_age'):
-        if p[key] >= p['stale_timeout']:
+        if v[key] >= v['stale_timeout']:
             raise params.ParamError("parameter ~%s=%r: expected less than ~stale_timeout="
-                                    "%r [s]" % (key, p[key], p['stale_timeout']))
-    p['warn_period'] = pos(g, '~warn_period', 2.0)
-    # issue 15: absurd input refused (apf_explorer.inputcheck)
-    p['max_abs_position'] = pos(g, '~max_abs_position', 1000.0)
-    p['max_input_speed'] = pos(g, '~max_input_speed', 10.0)
-    p['min_valid_fraction'] = chk(g, '~min_valid_fraction', 0.5, float, minimum=0.0,
-                                  maximum=1.0)
-    p['max_dt_factor'] = chk(g, '~max_dt_factor', 5.0, float, minimum=1.0)
-    p['odom_frame'] = params.frame_id(g, '~odom_frame', 'odom')
-    p['base_frame'] = params.frame_id(g, '~base_frame', 'robot_footprint')
-    p['tf_timeout'] = pos(g, '~tf_timeout', 10.0)
-    # the rates this node asks its publishers for (apf_explorer.simrate.request_rates;
-    # 0 = every message): /odom whole, /tf only for map -> odom with each map
-    p['odom_rate'] = chk(g, '~odom_rate', 0.0, float, minimum=0.0)
-    p['tf_rate'] = chk(g, '~tf_rate', 5.0, float, minimum=0.0)
-    p['result_file'] = chk(g, '~result_file', '', str).strip()
-    p['seed'] = chk(g, '~seed', 0, int, minimum=0)
-    p['viz_rate'] = pos(g, '~viz_rate', 5.0)
-    p['force_arrow_scale'] = pos(g, '~force_arrow_scale', 0.5)
-    p['path_spacing'] = pos(g, '~path_spacing', 0.1)
-    p['path_every'] = chk(g, '~path_every', 5, int, minimum=1)
-    # planner (eqs. 17-35)
-    gains = {}
-    gains['k_a'] = pos(g, '~k_a', 1.6)
-    gains['k_r'] = chk(g, '~k_r', 0.08, float, minimum=0.0)
-    gains['k_d'] = chk(g, '~k_d', 2.5, float, minimum=0.0)
-    gains['eta_0'] = pos(g, '~eta_0', 2.0)
-    gains['gamma'] = chk(g, '~gamma', 2.0, float, minimum=1.0)
-    gains['sector'] = math.radians(chk(g, '~sector_deg', 90.0, float, minimum=1.0,
-                                       maximum=360.0))
-    gains['switch_radius'] = pos(g, '~switch_radius', 1.0)
-    gains['max_speed'] = chk(g, '~max_setpoint_speed', 0.0, float, minimum=0.0)
-    gains['lm_force'] = pos(g, '~lm_force', 0.05)
-    gains['lm_potential'] = chk(g, '~lm_potential', 0.5, float, minimum=0.0)
-    gains['lm_grace'] = chk(g, '~lm_grace', 1.0, float, minimum=0.0)
-    gains['lm_persist'] = chk(g, '~lm_persist', 0.0, float, minimum=0.0)
+                                    "%r [s]" % (key, v[key], v['stale_timeout']))
+    v['result_file'] = v['result_file'].strip()
+    p = {k: v[k] for k in SCHEMA.names if SCHEMA[k].group is None and k != 'marker_id'}
+    groups = {}
+    for group in ('gains', 'controller', 'mission', 'global_planner'):
+        groups[group] = {_DEGREES.get(k, k): math.radians(x) if k in _DEGREES else x
+                         for k, x in v.group(group).items()}
+    gains = groups['gains']
+    gains['max_speed'] = gains.pop('max_setpoint_speed')
     gains['dt'] = 1.0 / p['planner_rate']
-    p['gains'] = gains
-    # controller (eqs. 36-45)
-    ctrl = {}
-    ctrl['b'] = pos(g, '~b', 0.1)
-    ctrl['k1'] = chk(g, '~k1', 0.1, float, minimum=0.0)
-    ctrl['k2'] = chk(g, '~k2', 0.1, float, minimum=0.0)
-    ctrl['wheel_radius'] = pos(g, '~wheel_radius', 0.1)
-    ctrl['wheel_separation'] = pos(g, '~wheel_separation', 0.4)
-    ctrl['max_wheel_speed'] = chk(g, '~max_wheel_speed', 0.0, float, minimum=0.0)
-    ctrl['max_wheel_accel'] = chk(g, '~max_wheel_accel', 0.0, float, minimum=0.0)
-    p['controller'] = ctrl
-    # mission
-    m = {}
-    m['rooms'] = parse_rooms(g('~rooms', None), '~rooms')
-    base = g('~base', [0.0, 0.0])
-    if (not isinstance(base, (list, tuple)) or len(base) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in base)):
+    m = groups['mission']
+    m['rooms'] = parse_rooms(m['rooms'], '~rooms')
+    base = m['base']
+    if (len(base) != 2
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in base)):
         raise params.ParamError("parameter ~base=%r: expected [x, y] in metres" % (base,))
     m['base'] = (float(base[0]), float(base[1]))
-    for key, default in (('arrive_tolerance', 0.3), ('arrive_speed', 0.15),
-                         ('pass_tolerance', 0.6), ('rotate_speed', 0.5),
-                         ('explore_step', 1.0), ('escape_speed', 0.3),
-                         ('escape_stop_range', 0.4), ('move_tolerance', 0.15),
-                         ('max_time', 900.0), ('random_min', 1.0), ('random_max', 2.5),
-                         ('random_cap', 6.0), ('same_radius', 1.0)):
-        m[key] = pos(g, '~' + key, default)
-    for key, default in (('min_step', 0.4), ('far_side_distance', 1.8),
-                         ('side_clearance', 0.0), ('max_lateral', 2.0),
-                         ('explore_leg_timeout', 40.0), ('retrace_distance', 3.5),
-                         ('escape_back', 1.0), ('escape_side', 3.0),
-                         ('escape_forward', 1.0), ('move_timeout', 6.0),
-                         ('stall_time', 12.0), ('stall_progress', 0.3)):
-        m[key] = chk(g, '~' + key, default, float, minimum=0.0)
-    m['rotate_angle'] = math.radians(chk(g, '~rotate_angle_deg', 360.0, float,
-                                         minimum=1.0, maximum=720.0))
-    m['far_side_width'] = math.radians(chk(g, '~far_side_width_deg', 10.0, float,
-                                           minimum=0.5, maximum=90.0))
-    m['escape_stop_width'] = math.radians(chk(g, '~escape_stop_width_deg', 45.0, float,
-                                              minimum=1.0, maximum=90.0))
-    m['retrace'] = chk(g, '~retrace', True, bool)
-    m['escape_side_rule'] = chk(g, '~escape_side_rule', 'open', str,
-                                choices=('open', 'report', 'random'))
     if m['random_max'] < m['random_min']:
         raise params.ParamError("parameters ~random_min=%r > ~random_max=%r: expected "
                                 "random_min <= random_max" % (m['random_min'], m['random_max']))
-    # global fallback on the map (issue 14): apf_explorer.navigation.global_planner
-    m['global_fallback'] = chk(g, '~global_fallback', False, bool)
-    for key, default in (('oscillation_window', 0.0), ('oscillation_distance', 0.3),
-                         ('detour_eta_0', 0.0), ('detour_speed', 0.0), ('repeat_eta_0', 0.0),
-                         ('avoid_radius', 0.0), ('avoid_cost', 0.0)):
-        m[key] = chk(g, '~' + key, default, float, minimum=0.0)
-    for key, default in (('lookahead', 1.0), ('release_distance', 1.0),
-                         ('path_deviation', 1.0)):
-        m[key] = pos(g, '~' + key, default)
-    m['max_replans'] = chk(g, '~max_replans', 3, int, minimum=0)
-    gp = {}
-    for key, default in (('robot_radius', 0.30), ('inflation_margin', 0.30),
-                         ('margin_cost', 8.0), ('unknown_cost', 1.0),
-                         ('start_search_radius', 0.6), ('goal_search_radius', 1.0)):
-        gp[key] = chk(g, '~' + key, default, float, minimum=0.0)
+    gp = groups['global_planner']
     gp['margin'] = gp.pop('inflation_margin')
-    gp['occupied_threshold'] = chk(g, '~occupied_threshold', 50, int, minimum=1, maximum=100)
-    p['global_planner'] = gp
-    p['mission'] = m
+    p.update(gains=gains, controller=groups['controller'], mission=m, global_planner=gp)
     return p
 
 
@@ -300,9 +461,9 @@ def _color(r, g, b, a=1.0):
     return ColorRGBA(r, g, b, a)
 
 
+@SCHEMA.document
 class NavigationNode(object):
-    """The mission node. Private parameters: see :func:`read_params` and
-    config/navigation.yaml (the same names, with units and the report's values)."""
+    """The mission node; ``cfg`` is :func:`read_params`'s."""
 
     def __init__(self, cfg, target_id):
         self.cfg = cfg

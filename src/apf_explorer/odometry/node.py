@@ -37,8 +37,9 @@ from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
 from apf_explorer.geometry import quaternion_yaw, wrap_angle
 from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
 from apf_explorer.odometry.integrator import YAW_SOURCES, OdometryIntegrator
-from apf_explorer.odometry.umbmark import (CALIBRATION_KEYS, FACTOR_MAX, FACTOR_MIN,
-                                           load_calibration_yaml)
+from apf_explorer.odometry.umbmark import FACTOR_MAX, FACTOR_MIN, load_calibration_yaml
+from apf_explorer.paramschema import FrameId, Param, Schema
+from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION
 
 PROG = 'odometry'
 
@@ -51,44 +52,66 @@ _INTEGRATOR_KEYS = (
 
 
 
+SCHEMA = Schema('odometry', 'config/odometry.yaml', [
+    Param('rate', 200.0, float, 'Hz', "loop rate in simulated time; Ts is the measured time "
+          "between iterations, so a skipped tick is integrated over 2/rate", above=0),
+    Param('stale_timeout', 0.2, float, 's', "no encoder (or, with yaw_source imu, IMU) "
+          "message for this long in simulated time holds the pose", above=0),
+    Param('warn_period', 2.0, float, 's', "throttle period of the repeated warnings", above=0),
+    Param('max_wheel_speed', 100.0, float, 'rad/s', "an encoder speed beyond this is absurd: "
+          "the message is refused as missing data", above=0),
+    Param('quaternion_tolerance', 0.1, float, '-', "an IMU orientation whose norm is farther "
+          "than this from 1 (or not finite) is refused as missing data",
+          minimum=0.0, maximum=1.0),
+    Param('yaw_source', 'imu', str, '', "imu (yaw from the IMU orientation, relative to the "
+          "first IMU message, plus initial_yaw) or encoders (passive odometry, eq. 10)",
+          choices=YAW_SOURCES),
+    WHEEL_RADIUS, WHEEL_SEPARATION,
+    Param('wheelbase_factor', 1.0, float, '-', "UMBmark E_b: effective wheelbase = E_b * "
+          "wheel_separation", minimum=FACTOR_MIN, maximum=FACTOR_MAX),
+    Param('left_radius_factor', 1.0, float, '-', "UMBmark c_L: left wheel radius = c_L * "
+          "wheel_radius", minimum=FACTOR_MIN, maximum=FACTOR_MAX),
+    Param('right_radius_factor', 1.0, float, '-', "UMBmark c_R: right wheel radius = c_R * "
+          "wheel_radius", minimum=FACTOR_MIN, maximum=FACTOR_MAX),
+    Param('calibration_file', '', str, '', "YAML written by umbmark.write_calibration_yaml; "
+          "when set, its three factors replace the three above"),
+    Param('initial_x', 0.0, float, 'm', "initial pose in the odom frame, eq. 11"),
+    Param('initial_y', 0.0, float, 'm', "eq. 12"),
+    Param('initial_yaw', 0.0, float, 'rad', "eq. 13", minimum=-2.0 * math.pi,
+          maximum=2.0 * math.pi),
+    Param('odom_frame', 'odom', FrameId, '', "header.frame_id of /odom and the tf parent"),
+    Param('base_frame', 'robot_footprint', FrameId, '', "child_frame_id of /odom and the "
+          "tf child"),
+    Param('cov_initial_xy', 1e-6, float, 'm^2', "initial variance of x and y", minimum=0.0),
+    Param('cov_initial_yaw', 1e-6, float, 'rad^2', "initial variance of the yaw",
+          minimum=0.0),
+    Param('cov_k_distance', 1e-3, float, 'm^2/m', "growth of var_x, var_y per metre driven",
+          minimum=0.0),
+    Param('cov_k_angle', 2e-3, float, 'rad^2/rad', "growth of var_yaw per radian turned "
+          "(yaw_source encoders)", minimum=0.0),
+    Param('cov_imu_yaw_rate', 1e-6, float, 'rad^2/s', "growth of var_yaw per second "
+          "(yaw_source imu: the IMU's drift)", minimum=0.0),
+    Param('twist_var_v', 1e-4, float, '(m/s)^2', "variance of vx and vy, constant",
+          minimum=0.0),
+    Param('twist_var_w', 1e-3, float, '(rad/s)^2', "variance of wz, constant", minimum=0.0),
+], doc="Wheel-encoder (+ IMU yaw) odometry, report chapter 4 "
+       "(`apf_explorer.odometry.node`).")
+
+
 def read_params(get_param):
-    """Read and check every private parameter with ``get_param(name, default)``.
+    """Read and check every private parameter (:data:`SCHEMA`) with
+    ``get_param(name, default)``.
 
     Returns a dict keyed by the parameter names without '~'. Raises
     :class:`apf_explorer.params.ParamError` or
     :class:`apf_explorer.odometry.umbmark.CalibrationError` (both UserErrors) with one
     line naming the culprit. Needs no ROS master when ``get_param`` is a plain function.
     """
-    p = {}
-    p['rate'] = params.positive(get_param, '~rate', 200.0)
-    p['yaw_source'] = params.checked(get_param, '~yaw_source', 'imu', str,
-                                     choices=YAW_SOURCES)
-    p['wheel_radius'] = params.positive(get_param, '~wheel_radius', 0.1)
-    p['wheel_separation'] = params.positive(get_param, '~wheel_separation', 0.4)
-    for key in CALIBRATION_KEYS:
-        p[key] = params.checked(get_param, '~' + key, 1.0, float,
-                                minimum=FACTOR_MIN, maximum=FACTOR_MAX)
-    p['calibration_file'] = params.checked(get_param, '~calibration_file', '', str).strip()
-    p['initial_x'] = params.checked(get_param, '~initial_x', 0.0)
-    p['initial_y'] = params.checked(get_param, '~initial_y', 0.0)
-    p['initial_yaw'] = params.checked(get_param, '~initial_yaw', 0.0,
-                                      minimum=-2.0 * math.pi, maximum=2.0 * math.pi)
-    p['odom_frame'] = params.frame_id(get_param, '~odom_frame', 'odom')
-    p['base_frame'] = params.frame_id(get_param, '~base_frame', 'robot_footprint')
+    p = SCHEMA.read(get_param)
+    p['calibration_file'] = p['calibration_file'].strip()
     if p['odom_frame'] == p['base_frame']:
         raise params.ParamError("parameters ~odom_frame and ~base_frame are both %r: they "
                                 "must differ" % p['odom_frame'])
-    p['stale_timeout'] = params.positive(get_param, '~stale_timeout', 0.2)
-    p['warn_period'] = params.positive(get_param, '~warn_period', 2.0)
-    # issue 15: absurd input refused (apf_explorer.inputcheck)
-    p['max_wheel_speed'] = params.positive(get_param, '~max_wheel_speed', 100.0)
-    p['quaternion_tolerance'] = params.checked(get_param, '~quaternion_tolerance', 0.1, float,
-                                               minimum=0.0, maximum=1.0)
-    for key, default in (('cov_initial_xy', 1e-6), ('cov_initial_yaw', 1e-6),
-                         ('cov_k_distance', 1e-3), ('cov_k_angle', 2e-3),
-                         ('cov_imu_yaw_rate', 1e-6), ('twist_var_v', 1e-4),
-                         ('twist_var_w', 1e-3)):
-        p[key] = params.checked(get_param, '~' + key, default, float, minimum=0.0)
     if p['calibration_file']:
         p.update(load_calibration_yaml(os.path.expanduser(p['calibration_file'])))
     return p
@@ -102,32 +125,9 @@ def reset_pose_problem(x, y, yaw):
     return "not finite: %s" % ", ".join(bad) if bad else None
 
 
+@SCHEMA.document
 class OdometryNode(object):
     """Wheel-encoder (+ IMU yaw) odometry, report chapter 4.
-
-    Private parameters (defaults; the same list, with units, in config/odometry.yaml):
-
-    - ``~rate`` [Hz] 200.0: loop rate in simulated time; Ts is the measured time
-      between iterations, so a skipped tick is integrated over 2/rate.
-    - ``~yaw_source`` 'imu': 'imu' (yaw from the IMU orientation, relative to the first
-      IMU message, plus initial_yaw) or 'encoders' (passive odometry, eq. 10).
-    - ``~wheel_radius`` [m] 0.1, ``~wheel_separation`` [m] 0.4: nominal, from the URDF.
-    - ``~wheelbase_factor`` 1.0 (E_b), ``~left_radius_factor`` 1.0 (c_L),
-      ``~right_radius_factor`` 1.0 (c_R): UMBmark corrections, each in [0.5, 2].
-    - ``~calibration_file`` '': YAML written by umbmark.write_calibration_yaml; when
-      set, its three factors replace the three parameters above.
-    - ``~initial_x`` [m] 0.0, ``~initial_y`` [m] 0.0, ``~initial_yaw`` [rad] 0.0.
-    - ``~odom_frame`` 'odom', ``~base_frame`` 'robot_footprint'.
-    - ``~stale_timeout`` [s] 0.2: no encoder (or, with yaw_source imu, IMU) message for
-      this long in simulated time holds the pose.
-    - ``~warn_period`` [s] 2.0: throttle period of the repeated warnings.
-    - ``~max_wheel_speed`` [rad/s] 100.0: an encoder speed beyond this is absurd;
-      ``~quaternion_tolerance`` [-] 0.1: an IMU quaternion whose norm is farther from 1
-      is absurd (issue 15; both refused as below).
-    - Covariance: ``~cov_initial_xy`` [m^2] 1e-6, ``~cov_initial_yaw`` [rad^2] 1e-6,
-      ``~cov_k_distance`` [m^2/m] 1e-3, ``~cov_k_angle`` [rad^2/rad] 2e-3 (encoders),
-      ``~cov_imu_yaw_rate`` [rad^2/s] 1e-6 (imu), ``~twist_var_v`` [(m/s)^2] 1e-4,
-      ``~twist_var_w`` [(rad/s)^2] 1e-3 (model: OdometryIntegrator's docstring).
 
     Behaviour: nothing is published before the first encoder message (and, with the
     IMU as yaw source, the first IMU message). Stale input holds the pose and publishes
