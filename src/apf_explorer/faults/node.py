@@ -37,25 +37,39 @@ from apf_explorer import params
 from apf_explorer.errors import run_main
 from apf_explorer.faults.graph import node_pid
 from apf_explorer.faults.schedule import load
+from apf_explorer.paramschema import Param, Schema
 from apf_explorer.simrate import SimTicker, TimeJumpedBack
 
 PROG = 'fault_injector'
 SIGNALS = {'KILL': signal.SIGKILL, 'TERM': signal.SIGTERM, 'INT': signal.SIGINT}
 
 
+SCHEMA = Schema('fault_injector', 'config/faults.yaml', [
+    Param('schedule', '', str, '', "path of the schedule YAML (the launch arg sets it; "
+          "required)"),
+    Param('rate', 100.0, float, 'Hz, simulated', "events and faults/active are checked this "
+          "often", above=0),
+    Param('service_timeout', 10.0, float, 's, wall', "wait for gazebo/reset_simulation "
+          "before giving up", above=0),
+    Param('xmlrpc_timeout', 2.0, float, 's, wall', "wait for a node's getPid answer "
+          "(kill_node)", above=0),
+], doc="The fault injector (`apf_explorer.faults.node`), only with `faults:=`.")
+
+
+@SCHEMA.document
 class FaultInjector(object):
     """See the module docstring."""
 
     def __init__(self, get_param=None):
-        get = get_param or rospy.get_param
-        path = params.checked(get, '~schedule', '', str).strip()
+        cfg = SCHEMA.read(get_param or rospy.get_param)
+        path = cfg.schedule.strip()
         if not path:
             raise params.ParamError("parameter ~schedule is empty: expected the path of a "
                                     "fault schedule YAML (see apf_explorer.faults.schedule)")
         self.path = os.path.abspath(os.path.expanduser(path))
-        self.rate = params.positive(get, '~rate', 100.0)
-        self.service_timeout = params.positive(get, '~service_timeout', 10.0)
-        self.xmlrpc_timeout = params.positive(get, '~xmlrpc_timeout', 2.0)
+        self.rate = cfg.rate
+        self.service_timeout = cfg.service_timeout
+        self.xmlrpc_timeout = cfg.xmlrpc_timeout
         self.schedule = load(self.path)
         self.fired = set()           # indices of the events already fired
         self._active = None

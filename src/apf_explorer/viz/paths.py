@@ -13,6 +13,7 @@ import math
 import threading
 
 from apf_explorer.geometry import quaternion_yaw, wrap_angle
+from apf_explorer.paramschema import Param, Schema
 
 
 class PathAccumulator:
@@ -43,19 +44,24 @@ class PathAccumulator:
         self._last_yaw = None
 
 
+SCHEMA = Schema("path_publisher", "config/paths.yaml", [
+    Param("rate", 2.0, float, "Hz sim", "how often the paths are published", above=0),
+    Param("min_step", 0.05, float, "m", "a new pose once the robot has moved this far ...",
+          above=0),
+    Param("min_turn", 0.2, float, "rad", "... or turned this much", above=0),
+], doc="Odometry and ground-truth paths for rviz (`apf_explorer.viz.paths`).")
+
+
+@SCHEMA.document
 class PathPublisher:
-    """Node: odometry and ground-truth paths for rviz. Params: ~rate [Hz] (2),
-    ~min_step [m] (0.05), ~min_turn [rad] (0.2)."""
+    """Node: odometry and ground-truth paths for rviz."""
 
     def __init__(self):
         import rospy
         from nav_msgs.msg import Path
-        from apf_explorer import params as P
         self.rospy = rospy
-        get = rospy.get_param
-        self.rate = P.positive(get, "~rate", 2.0)
-        step = P.positive(get, "~min_step", 0.05)
-        turn = P.positive(get, "~min_turn", 0.2)
+        cfg = SCHEMA.read(rospy.get_param)
+        self.rate, step, turn = cfg.rate, cfg.min_step, cfg.min_turn
         self._lock = threading.Lock()
         self.paths = {}
         self._topics = {"odom": "odom", "ground_truth": "ground_truth/odom"}
