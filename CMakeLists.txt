@@ -25,7 +25,7 @@ catkin_install_python(PROGRAMS
   nodes/check_config
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
-install(DIRECTORY launch config urdf worlds rviz msg srv
+install(DIRECTORY launch config campaigns urdf worlds rviz msg srv
   DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

@@ -16,6 +16,7 @@ setup(**generate_distutils_setup(
         'apf_explorer.viz',
         'apf_explorer.faults',
         'apf_explorer.worlds',
+        'apf_explorer.campaign',
     ],
     package_dir={'': 'src'},
     # C kernels compiled from these sources at run time (apf_explorer.ckernel): the

@@ -262,10 +262,11 @@ def test_expected_outcome_is_runners():
 
 
 def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys):
-    """``bench/montecarlo 3 --trap 1`` end to end with the mission replaced by a stand-in
-    (no ROS) that returns home with the right outcome but leaves no bag: every world is
-    generated and handed to the launch, every run is scored, fails (no ground truth), is
-    kept with its world, and the results are written."""
+    """``bench/montecarlo 3 --trap 1`` end to end (the campaign campaigns/montecarlo.yaml
+    on the runner) with the mission replaced by a stand-in (no ROS) that returns home
+    with the right outcome but leaves no bag: every world is generated and handed to the
+    launch, every run is scored, fails (no ground truth), is kept with its world, and the
+    results and the campaign's report are written."""
     calls = []
 
     def fake_run(marker_id, run_dir, wall_timeout, world=None, seed=None, set_params=None,
@@ -279,9 +280,12 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
             json.dump(dict(result(outcome, rooms.get(marker_id)), sim_time_s=90.0), fh)
         return runner.MissionRun(0, False, 3.0, {}, [], os.path.join(run_dir, "mission.log"))
 
-    monkeypatch.setattr(mc, "run_mission", fake_run)
+    from apf_explorer.campaign import task
+    monkeypatch.setattr(task, "run_mission", fake_run)
     out, results = tmp_path / "runs", tmp_path / "results"
-    status = mc.main(["3", "--trap", "1", "--out", str(out), "--results", str(results)])
+    # through the campaign runner, in this process (--workers 0: no Dask)
+    status = mc.main(["3", "--trap", "1", "--out", str(out), "--results", str(results),
+                      "--workers", "0"])
     assert status == 1
     plan = mc.plan_runs(3, 1, 0, [582, 26, 8])
     assert [c["kind"] for c in calls] == ["random"] * 3 + ["trap"]
@@ -304,6 +308,7 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     trap = doc["runs"][3]
     assert any(f.startswith("trap not entered") for f in trap["failures"])
     assert (results / "montecarlo.md").exists()
+    assert (out / "report.md").exists() and len((out / "results.csv").read_text().splitlines()) == 5
     assert "goals: MISSED" in capsys.readouterr().out
 
 

@@ -15,7 +15,8 @@ no global state is shared between calls.
 - :func:`wheel_speeds_figure` - Fig. 15, /diff_wheels/vel versus /joint_states;
 - :func:`tracking_error_figure` - Fig. 20, the controller's tracking error, eq. (46);
 - :func:`wheel_commands_figure` - Fig. 21, the commanded wheel speeds (eqs. 44-45);
-- :func:`map_figure` - Fig. 16, the saved occupancy grid.
+- :func:`map_figure` - Fig. 16, the saved occupancy grid;
+- :func:`distributions_figure`, :func:`sweep_figure` - the campaign report's (issue 18).
 """
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -284,4 +285,46 @@ def map_figure(path, data, resolution, origin, overlay=None, title=None):
     note = "" if abs(origin[2]) < 1e-9 else " (origin yaw %.3f rad not drawn)" % origin[2]
     ax.set_title((title or "Generated map (%d x %d cells, %.3f m)" % (width, height, resolution))
                  + note)
+    return _save(fig, path)
+
+
+def distributions_figure(path, series):
+    """Campaign report: histograms of the runs' mission time [s simulated] and path length
+    [m]; ``series``: [(label, times, lengths)], one colour per label (e.g. world kind)."""
+    fig, axes = _figure(size=(8.0, 6.0), rows=2, sharex=False)
+    for ax, k, name in ((axes[0], 1, "mission time [s simulated]"),
+                        (axes[1], 2, "path length [m]")):
+        values = [np.asarray(s[k], dtype=float) for s in series]
+        everything = np.concatenate(values) if values else np.zeros(0)
+        if len(everything):
+            bins = np.histogram_bin_edges(everything, bins=min(20, max(5, len(everything))))
+            for (label, *_), v, colour in zip(series, values, COLOURS * 10):
+                if len(v):
+                    ax.hist(v, bins=bins, alpha=0.6, color=colour, label="%s (%d)" % (label, len(v)))
+            ax.legend(loc="upper right")
+        ax.set_xlabel(name)
+        ax.set_ylabel("runs")
+    return _save(fig, path)
+
+
+def sweep_figure(path, name, labels, rates, intervals, times):
+    """Campaign report, one swept parameter: the success rate with its 95 % interval per
+    value (top) and each run's mission time per value (bottom, successful runs filled)."""
+    fig, axes = _figure(size=(8.0, 6.0), rows=2, sharex=True)
+    x = np.arange(len(labels))
+    rate = np.asarray([np.nan if r is None else 100.0 * r for r in rates])
+    lo = np.asarray([np.nan if c is None else 100.0 * c[0] for c in intervals])
+    hi = np.asarray([np.nan if c is None else 100.0 * c[1] for c in intervals])
+    axes[0].errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="o", capsize=6,
+                     color=COLOURS[0])
+    axes[0].set_ylim(-5, 105)
+    axes[0].set_ylabel("success [%] (95 % interval)")
+    axes[0].set_title(name)
+    for i, runs in enumerate(times):
+        for t, ok in runs:
+            axes[1].plot(i, t, "o", color=COLOURS[0] if ok else COLOURS[3],
+                         fillstyle="full" if ok else "none")
+    axes[1].set_ylabel("mission time [s simulated]")
+    axes[1].set_xticks(x, labels)
+    axes[1].set_xlabel(name)
     return _save(fig, path)

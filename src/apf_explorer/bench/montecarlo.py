@@ -1,6 +1,10 @@
 """Success over unseen worlds: the Monte-Carlo benchmark's logic (issue 9).
 
-``bench/montecarlo N`` is a thin wrapper around :func:`main`. It
+``bench/montecarlo N`` is a thin wrapper around :func:`main`, which runs the campaign
+``campaigns/montecarlo.yaml`` (its ``montecarlo`` world entry set to N random worlds,
+``--trap`` trap worlds and ``--seed``) on the campaign runner
+(:mod:`apf_explorer.campaign`: Dask, a LocalCluster of one worker per 2 cores unless
+``--scheduler``; the campaign folder ``--out`` is resumed when it exists). It
 
 1. plans N runs from one seed (:func:`plan_runs`): per run a world seed, a noise seed
    (``mission.launch seed:=``, the sensors' noise and the random escapes) and the
@@ -9,8 +13,8 @@
 2. generates each world with :mod:`apf_explorer.worlds.generator` into the run's folder;
 3. runs ``mission.launch`` headless on a private master (real_time_factor 0, lockstep
    as the launch's default, recording the bag, run_dir = the run's folder), waits for
-   it to end by itself (generous wall timeout): :func:`.runner.run_mission`, as
-   bench/mission does;
+   it to end by itself (generous wall timeout): :func:`apf_explorer.campaign.task.execute`
+   with :func:`.runner.run_mission`, as bench/mission does;
 4. scores the run (:func:`score_run`) from its result.json, navigation_result.json
    (the local minima with their times) and the bag's ground truth
    (/ground_truth/odom, /sim/contacts) with the checks bench/mission makes too
@@ -26,7 +30,8 @@
    the bag analysis drawn over the generated world), deletes successful ones unless
    ``--keep-all``; prints the table and the summary (:func:`summarize`): success rate,
    contacts, local minima, the mission-time distribution (min / median / p90 / max
-   simulated seconds); writes bench/results/montecarlo.json and montecarlo.md.
+   simulated seconds); writes bench/results/montecarlo.json and montecarlo.md, and
+   the campaign's report (DIR/report.md, :mod:`apf_explorer.campaign.report`).
 
 Exit status 0 when the goals are met (success rate >= ``goal_rate``, every trap run a
 success, no contact in any run), 1 otherwise, 2 for bad input. Every figure is in
@@ -34,7 +39,6 @@ simulated time except the wall time shown for information.
 """
 import math
 import os
-import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -46,7 +50,7 @@ from apf_explorer.analysis.mission_checks import (HOME_TOLERANCE, Track, bag_of,
                                                   check_mission, contacts_cell, marked,
                                                   read_bag_truth, row_fields)
 from apf_explorer.bench import PKG_DIR, RESULTS_DIR
-from apf_explorer.bench.runner import expected_outcome, run_mission
+from apf_explorer.bench.runner import expected_outcome
 from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.jsonio import read_json, write_json
 from apf_explorer.params import ParamError, check_value
@@ -55,6 +59,7 @@ DEFAULT_RUNS = 20        # issue 9: 19 successes in 20 runs
 DEFAULT_TRAPS = 2
 SEED_RANGE = 10 ** 6          # world and noise seeds are drawn in 0 .. SEED_RANGE - 1
 SUPERVISOR_ANALYSIS = "/mission_supervisor/analyze"    # its bag analysis at the end
+DEFAULT_CAMPAIGN = os.path.join(PKG_DIR, "campaigns", "montecarlo.yaml")
 
 
 # ----------------------------------------------------------------------- configuration
@@ -237,7 +242,8 @@ def score_run(spec, meta, result, nav_result, track, contacts_max=None, cfg=Benc
     return rec
 
 
-def _stats(values):
+def distribution(values):
+    """n, min, median, p90, max of the values that are not None; None without any."""
     v = np.asarray([x for x in values if x is not None], dtype=float)
     if not len(v):
         return None
@@ -257,13 +263,13 @@ def summarize(records, cfg=BenchConfig()):
         "success_rate": round(ok / len(random_runs), 4) if random_runs else None,
         "trap_runs": len(traps), "trap_successes": sum(1 for r in traps if r["success"]),
         "traps_entered": sum(1 for r in traps if r["trap"] and r["trap"]["entered"]),
-        "trap_escape_s": _stats(r["trap"]["escape_s"] for r in traps if r["trap"]),
+        "trap_escape_s": distribution(r["trap"]["escape_s"] for r in traps if r["trap"]),
         "runs_with_contacts": sum(1 for c in contacts if c is None or c > 0),
         "contacts_total": int(sum(c for c in contacts if c is not None)),
         "local_minima_total": int(sum(r["local_minima"] or 0 for r in records)),
         "runs_with_local_minima": sum(1 for r in records if r["local_minima"]),
-        "mission_time_s": _stats(r["sim_time_s"] for r in random_runs),
-        "mission_time_all_s": _stats(r["sim_time_s"] for r in records),
+        "mission_time_s": distribution(r["sim_time_s"] for r in random_runs),
+        "mission_time_all_s": distribution(r["sim_time_s"] for r in records),
         "absent_id_runs": sum(1 for r in random_runs if r["expected"] == "not_found"),
         "failed": [r["name"] for r in records if not r["success"]],
     }
@@ -386,55 +392,6 @@ def analyse_failure(run_dir, world):
     return None
 
 
-def execute(spec, out_dir, gen_cfg, cfg, keep_all=False, log=print):
-    """Generate the world of ``spec``, run the mission, score it; returns the record."""
-    from apf_explorer.worlds import generator
-    run_dir = os.path.join(out_dir, spec.name)
-    if os.path.exists(run_dir):
-        shutil.rmtree(run_dir)
-    os.makedirs(run_dir)
-    world_path = os.path.join(run_dir, "world.world")
-    if spec.kind == "trap":
-        gen = generator.trap_world(spec.world_seed, gen_cfg, variant=spec.variant)
-    else:
-        gen = generator.generate_world(spec.world_seed, gen_cfg)
-    generator.save(gen, world_path)
-    meta = gen.metadata
-    marker_id = spec.marker_id if spec.kind != "trap" else meta["trap"]["marker_id"]
-    log("%s: %s world (seed %d%s), marker %s, noise seed %d ..." % (
-        spec.name, spec.kind, spec.world_seed,
-        ", %s" % meta["trap"]["variant"] if (meta.get("trap") or {}).get("variant") else "",
-        marker_id, spec.noise_seed))
-    # the supervisor's own analysis would draw the path over rooms.world: the benchmark
-    # analyses failed runs itself, over the generated world
-    run = run_mission(marker_id, run_dir, cfg.wall_timeout, world=world_path,
-                      seed=spec.noise_seed, set_params={SUPERVISOR_ANALYSIS: False},
-                      log=log)
-    wall = run.wall_s
-    result, nav, track, contacts, statuses = read_run(run_dir)
-    write_status_log(run_dir, statuses)
-    note = ("stopped after %.0f s of wall time (bench.wall_timeout)" % wall) if run.timed_out \
-        else None
-    rec = score_run(spec, meta, result, nav, track, contacts, cfg, note)
-    rec["wall_s"] = wall
-    rec["launch_status"] = run.status
-    rec["node_errors"] = [e.get("message") for e in run.node_errors]
-    if rec["success"] and not keep_all:
-        shutil.rmtree(run_dir, ignore_errors=True)
-        rec["run_dir"] = None
-    else:
-        rec["run_dir"] = run_dir
-        if not rec["success"]:
-            problem = analyse_failure(run_dir, world_path)
-            if problem:
-                rec["analysis"] = problem
-    log("%s: %s (%s, %.1f s simulated, %.0f s wall)%s" % (
-        spec.name, "ok" if rec["success"] else "FAIL", rec["outcome"],
-        rec["sim_time_s"] or float("nan"), wall,
-        "" if rec["success"] else ": " + "; ".join(rec["failures"]) + "; kept " + run_dir))
-    return rec
-
-
 def write_results(records, summary, meta, results_dir=RESULTS_DIR, name="montecarlo"):
     """bench/results/<name>.json and .md; returns their paths."""
     json_path = write_json(os.path.join(results_dir, name + ".json"),
@@ -449,8 +406,9 @@ def parse_args(argv):
     p = ArgumentParser(
         prog="bench/montecarlo",
         description="Run the mission on N generated worlds (markers moved on their rooms' "
-                    "walls, cylinders moved, a new noise seed each) and on trap worlds; "
-                    "print the success rate, contacts, local minima and mission times.")
+                    "walls, cylinders moved, a new noise seed each) and on trap worlds, as "
+                    "the campaign campaigns/montecarlo.yaml on the campaign runner; print "
+                    "the success rate, contacts, local minima and mission times.")
     p.add_argument("n", nargs="?", type=int, default=DEFAULT_RUNS,
                    help="number of generated worlds (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
@@ -461,13 +419,20 @@ def parse_args(argv):
     p.add_argument("--list-variants", action="store_true",
                    help="print the trap variants' indices and names, and exit")
     p.add_argument("--out", metavar="DIR",
-                   help="folder for the runs (default runs/montecarlo-<date-time>)")
+                   help="the campaign folder (default runs/montecarlo-<date-time>; an "
+                        "existing one is resumed)")
     p.add_argument("--keep-all", action="store_true",
                    help="keep every run's folder, not only the failures'")
-    p.add_argument("--config", default=os.path.join(PKG_DIR, "config", "montecarlo.yaml"),
-                   help="configuration (default config/montecarlo.yaml)")
+    p.add_argument("--campaign", default=DEFAULT_CAMPAIGN,
+                   help="the campaign file (default campaigns/montecarlo.yaml)")
+    p.add_argument("--config", default=None,
+                   help="scoring and generator configuration (default the campaign's, "
+                        "config/montecarlo.yaml)")
     p.add_argument("--results", default=RESULTS_DIR, metavar="DIR",
                    help="where montecarlo.json/.md go (default bench/results)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="LocalCluster workers (default one per 2 cores; 0: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler to run on")
     args = p.parse_args(argv)
     if args.list_variants:
         return args
@@ -477,50 +442,64 @@ def parse_args(argv):
     return args
 
 
+def _set_plan(args):
+    """The campaign file's edit: its montecarlo entry's counts, seed and variant, the
+    configuration and what is kept, as the command line says."""
+    def edit(doc):
+        entries = [w for w in doc.get("worlds") or [] if isinstance(w, dict)
+                   and "montecarlo" in w]
+        if len(entries) != 1:
+            raise UserError("%s: expected one 'montecarlo' entry in worlds"
+                            % args.campaign)
+        entries[0]["montecarlo"] = dict(random=args.n, traps=args.trap, seed=args.seed,
+                                        variant=args.variant)
+        if args.config:
+            doc["scoring"] = os.path.abspath(args.config)
+        if args.keep_all:
+            doc["keep"] = "all"
+    return edit
+
+
 def main(argv=None):
     """bench/montecarlo: see the module docstring; returns the exit status."""
+    from apf_explorer.campaign import report
+    from apf_explorer.campaign.runner import run_campaign
+    from apf_explorer.campaign.spec import load_campaign
+    from apf_explorer.campaign.store import Store
     from apf_explorer.worlds.config import load_config, trap_variants
-    from apf_explorer.worlds.scene import analyse
-    from apf_explorer.worlds.sdf_reader import load_world
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    gen_cfg = load_config(args.config)
-    variants = trap_variants(gen_cfg)
     if args.list_variants:
-        for i, v in enumerate(variants):
+        for i, v in enumerate(trap_variants(load_config(args.config))):
             print("%2d %s" % (i, v.name))
         return 0
-    if args.variant is not None and not 0 <= args.variant < len(variants):
-        raise UserError("--variant %d: expected 0..%d (--list-variants)"
-                        % (args.variant, len(variants) - 1))
-    cfg = load_bench_config(args.config)
-    base = analyse(load_world(gen_cfg.path(gen_cfg.base_world)), gen_cfg)
-    ids = [m.id for m in base.markers]
-    runs = plan_runs(args.n, args.trap, args.seed, ids, cfg, len(variants), args.variant)
+    campaign = load_campaign(args.campaign, _set_plan(args))
+    cfg = load_bench_config(campaign.scoring)
     out_dir = os.path.abspath(args.out or os.path.join(
         PKG_DIR, "runs", "montecarlo-" + time.strftime("%Y%m%d-%H%M%S")))
-    os.makedirs(out_dir, exist_ok=True)
     print("montecarlo: %d generated worlds + %d trap worlds, seed %d, runs in %s"
           % (args.n, args.trap, args.seed, out_dir))
     started = time.monotonic()
-    records = []
-    for spec in runs:
-        records.append(execute(spec, out_dir, gen_cfg, cfg, args.keep_all))
-        sys.stdout.flush()
+    counts = run_campaign(campaign, out_dir, args.scheduler, args.workers)
+    if counts["interrupted"]:
+        return 130
+    store = Store(out_dir)
+    records = [store.record(r.name) for r in campaign.runs]
+    records = [r for r in records if r is not None]
     summary = summarize(records, cfg)
     meta = {"n": args.n, "traps": args.trap, "seed": args.seed, "out": out_dir,
-            "config": os.path.relpath(args.config, PKG_DIR)
-            if os.path.abspath(args.config).startswith(PKG_DIR) else args.config,
+            "campaign": os.path.relpath(campaign.path, PKG_DIR),
+            "config": os.path.relpath(campaign.scoring, PKG_DIR)
+            if campaign.scoring.startswith(PKG_DIR) else campaign.scoring,
             "bench": asdict(cfg), "wall_time_s": round(time.monotonic() - started, 1),
             "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     paths = write_results(records, summary, meta, args.results)
+    report.write(out_dir, log=lambda line: None)
     print()
     for line in text_table(records):
         print(line)
     print()
     for line in summary_lines(summary):
         print(line)
-    for path in paths:
+    for path in list(paths) + [os.path.join(out_dir, "report.md")]:
         print("wrote %s" % path)
-    if not os.listdir(out_dir):
-        os.rmdir(out_dir)
     return 0 if summary["goal_met"] else 1
