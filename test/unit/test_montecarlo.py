@@ -273,8 +273,10 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
                  log=print, **kw):
         meta = json.load(open(os.path.splitext(world)[0] + ".json"))
         rooms = mc.marker_rooms(meta)
+        import yaml
+        overlay = yaml.safe_load(open(kw["extra_args"]["config"]))
         calls.append(dict(marker_id=marker_id, world=world, seed=seed, params=set_params,
-                          kind=meta["kind"], timeout=wall_timeout))
+                          kind=meta["kind"], timeout=wall_timeout, overlay=overlay))
         outcome = "found" if marker_id in rooms else "not_found"
         with open(os.path.join(run_dir, "result.json"), "w") as fh:
             json.dump(dict(result(outcome, rooms.get(marker_id)), sim_time_s=90.0), fh)
@@ -298,7 +300,8 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     room = variants[spec.variant].leg.marker_room
     assert calls[3]["marker_id"] == {"room1": 582, "room2": 26, "room3": 8}[room]
     assert all(os.path.isabs(c["world"]) and os.path.exists(c["world"]) for c in calls)
-    assert all(c["params"] == {mc.SUPERVISOR_ANALYSIS: False} for c in calls)
+    # the supervisor's own analysis off, through the launch's config overlay
+    assert all(c["overlay"] == {"mission_supervisor": {"analyze": False}} for c in calls)
     assert all(c["timeout"] == mc.BenchConfig().wall_timeout for c in calls)
     doc = json.load(open(results / "montecarlo.json"))
     assert doc["summary"]["runs"] == 3 and doc["summary"]["trap_runs"] == 1

@@ -58,7 +58,6 @@ from apf_explorer.params import ParamError, check_value
 DEFAULT_RUNS = 20        # issue 9: 19 successes in 20 runs
 DEFAULT_TRAPS = 2
 SEED_RANGE = 10 ** 6          # world and noise seeds are drawn in 0 .. SEED_RANGE - 1
-SUPERVISOR_ANALYSIS = "/mission_supervisor/analyze"    # its bag analysis at the end
 DEFAULT_CAMPAIGN = os.path.join(PKG_DIR, "campaigns", "montecarlo.yaml")
 
 
@@ -305,7 +304,7 @@ def table_rows(records):
             "not entered" if not trap["entered"] else
             "%.1f" % trap["escape_s"] if trap["escape_s"] is not None else "stuck")
         rows.append([r["name"] + (" (%s)" % r["variant"] if r.get("variant") else ""),
-                     str(r["world_seed"]), str(r["noise_seed"]),
+                     _cell(r["world_seed"]), _cell(r["noise_seed"]),
                      _cell(r["marker_id"]),
                      r["expected"] + ("" if r["expected_room"] is None
                                       else " (%s)" % r["expected_room"]),

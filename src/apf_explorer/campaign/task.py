@@ -36,6 +36,7 @@ from apf_explorer.campaign.store import DONE, ERROR, MAX_LOST, Store, lost_reaso
 from apf_explorer.jsonio import read_json, write_json
 
 SESSION_ENV, RUN_ENV = "APF_CAMPAIGN_SESSION", "APF_CAMPAIGN_RUN"
+SUPERVISOR = "mission_supervisor"       # mission.launch's supervisor node
 PARENT_POLL_S = 0.5     # [s wall] how often the mission process looks at its parent
 SWEEP_GRACE_S = 20.0    # [s wall] for what an earlier attempt left to stop by itself
 
@@ -150,8 +151,12 @@ def _isolated(store, run, job, attempt, tag):
     rec = read_json(out_path)
     if status == 0 and isinstance(rec, dict):
         return dict(rec, **base_record(run, job, attempt))
-    return error_record(run, job, attempt, "mission process ended with status %s%s (log %s)"
-                        % (status, _last_line(log_path), log_path))
+    if status in (128 + signal.SIGTERM, -signal.SIGTERM, 128 + signal.SIGINT, -signal.SIGINT):
+        why = "mission stopped by a signal (%s: the campaign was interrupted or its worker " \
+              "stopped)" % status
+    else:
+        why = "mission process ended with status %s%s" % (status, _last_line(log_path))
+    return error_record(run, job, attempt, "%s (log %s)" % (why, log_path))
 
 
 def _last_line(path):
@@ -194,15 +199,26 @@ def prepare_world(run, run_dir, gen_cfg):
     return world_path, gen.metadata
 
 
+def overlay_of(run):
+    """The run's ``config:=`` overlay: its parameter set, and the supervisor's own bag
+    analysis off (it would draw the path over rooms.world, and failed runs are analysed
+    over their own world here) unless the set says otherwise. (A parameter set on the
+    master before the launch would not do: the supervisor's <rosparam> of
+    config/supervisor.yaml loads over it.)"""
+    overlay = {node: dict(params) for node, params in run.params.items()}
+    overlay.setdefault(SUPERVISOR, {}).setdefault("analyze", False)
+    return overlay
+
+
 def mission_args(run, run_dir, launch_args=None):
-    """mission.launch's extra arguments of the run: spawn pose, parameter overlay."""
+    """mission.launch's extra arguments of the run: spawn pose, parameter overlay
+    (run_dir/config.yaml)."""
     extra = dict(launch_args or {})
-    if run.params:
-        path = os.path.join(run_dir, "config.yaml")
-        with open(path, "w") as fh:
-            fh.write("# parameter set %s: %s\n" % (run.param_set, run.param_label))
-            yaml.safe_dump(run.params, fh, default_flow_style=False)
-        extra["config"] = path
+    path = os.path.join(run_dir, "config.yaml")
+    with open(path, "w") as fh:
+        fh.write("# parameter set %s: %s\n" % (run.param_set, run.param_label))
+        yaml.safe_dump(overlay_of(run), fh, default_flow_style=False)
+    extra["config"] = path
     if any(run.spawn):
         extra.update(x=repr(run.spawn[0]), y=repr(run.spawn[1]), yaw=repr(run.spawn[2]))
     return extra
@@ -226,12 +242,9 @@ def execute(job, log=print):
             run.world_seed, ", %s" % meta["trap"]["variant"]
             if (meta.get("trap") or {}).get("variant") else ""),
         marker_id, run.noise_seed, run.param_label))
-    # the supervisor's own analysis would draw the path over rooms.world: failed runs are
-    # analysed here, over their own world
     mission = run_mission(marker_id, run_dir, cfg.wall_timeout, world=world_path,
                           seed=run.noise_seed, extra_args=mission_args(
-                              run, run_dir, job.get("launch_args")),
-                          set_params={mc.SUPERVISOR_ANALYSIS: False}, log=log)
+                              run, run_dir, job.get("launch_args")), log=log)
     result, nav, track, contacts, statuses = mc.read_run(run_dir)
     mc.write_status_log(run_dir, statuses)
     note = ("stopped after %.0f s of wall time (bench.wall_timeout)" % mission.wall_s
