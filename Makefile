@@ -1,7 +1,7 @@
 # apf_explorer: every target does its own set-up, idempotently.
 #   make demo   set up, then run the demo (headless)
 #   make test   set up, then run every test (pytest on cores, integration on the sim)
-#   make bench  set up, then run the benchmarks (make montecarlo: the 20-world run)
+#   make bench  set up, then run the benchmarks (make montecarlo: the 20-world campaign)
 #   make setup  only the set-up: apt packages, .venv, catkin workspace
 # Manual use afterwards:  source env.sh  (then roslaunch apf_explorer ...)
 
@@ -76,8 +76,12 @@ bench: setup
 	for b in $(BENCHES); do echo "== bench/$$b"; bench/$$b || failed="$$failed $$b"; done; \
 	if [ -n "$$failed" ]; then echo "bench: goals missed or errors in:$$failed"; exit 1; fi
 
+# A campaign (campaigns/montecarlo.yaml) on the campaign runner; an interrupted run resumes
+# (runs/montecarlo holds it: delete it to start again).
+MONTECARLO_OUT ?= $(ROOT)/runs/montecarlo
+
 montecarlo: setup
-	@source $(ROOT)/env.sh && bench/montecarlo 20 --trap 2
+	@source $(ROOT)/env.sh && bench/montecarlo 20 --trap 2 --out $(MONTECARLO_OUT)
 
 clean:
 	rm -rf $(WS) $(STAMPS)

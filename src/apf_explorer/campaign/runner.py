@@ -1,8 +1,9 @@
 """Run a campaign on Dask distributed: every run not yet ``done`` in DIR one task.
 
 Without a scheduler address :func:`run_campaign` starts a ``LocalCluster`` on loopback
-(no dashboard), ``workers`` worker processes of one thread each (default
-:func:`default_workers`: one mission per 2 cores, as a mission keeps two busy); with
+(its HTTP endpoints too, on a free port), ``workers`` worker processes of one thread
+each (default :func:`default_workers`: one mission per 2 cores, as a mission keeps two
+busy); with
 one it connects to that cluster (``dask scheduler``, dask-jobqueue, dask-kubernetes:
 anything whose workers can import apf_explorer, i.e. have env.sh sourced, and see DIR
 at the same path). ``workers=0`` runs the missions one after another in this process,
@@ -57,7 +58,7 @@ def connect(scheduler=None, workers=None):
                           "distributed.scheduler.worker-saturation": 1.0,
                           "distributed.worker.daemon": False}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                memory_limit=0, silence_logs=40)
         return Client(cluster), cluster
 

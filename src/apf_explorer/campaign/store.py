@@ -84,7 +84,8 @@ class Store:
                                "param_sets": [dict(id=p.id, label=p.label, values=p.values)
                                               for p in campaign.param_sets],
                                "runs": list(old_runs.values())})
-        shutil.copyfile(campaign.path, os.path.join(self.dir, "campaign.yaml"))
+        if os.path.isfile(campaign.path):           # (not for a campaign made in code)
+            shutil.copyfile(campaign.path, os.path.join(self.dir, "campaign.yaml"))
 
     def plan(self):
         plan = read_json(os.path.join(self.dir, "plan.json"))
