@@ -328,7 +328,7 @@ def _apf_modules(text):
     counts a and a.b; a bench/<name> script's ``run("<name>")`` counts bench.<name>, the
     module apf_explorer.bench.entry imports for it)."""
     names = re.findall(r"import\s+apf_explorer\.([\w.]+)", text)
-    names += ["bench." + n for n in re.findall(r"""^run\(["'](\w+)["']\)""", text, re.M)]
+    names += ["bench." + n for n in re.findall(r"""^\s*run\(["'](\w+)["']\)""", text, re.M)]
     for package, imported in re.findall(r"from\s+apf_explorer((?:\.\w+)*)\s+import\s+([\w, ]+)",
                                         text):
         package = package.lstrip(".")
