@@ -262,26 +262,32 @@ def test_expected_outcome_is_runners():
 
 
 def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys):
-    """``bench/montecarlo 3 --trap 1`` end to end with the mission replaced by a stand-in
-    (no ROS) that returns home with the right outcome but leaves no bag: every world is
-    generated and handed to the launch, every run is scored, fails (no ground truth), is
-    kept with its world, and the results are written."""
+    """``bench/montecarlo 3 --trap 1`` end to end (the campaign campaigns/montecarlo.yaml
+    on the runner) with the mission replaced by a stand-in (no ROS) that returns home
+    with the right outcome but leaves no bag: every world is generated and handed to the
+    launch, every run is scored, fails (no ground truth), is kept with its world, and the
+    results and the campaign's report are written."""
     calls = []
 
     def fake_run(marker_id, run_dir, wall_timeout, world=None, seed=None, set_params=None,
                  log=print, **kw):
         meta = json.load(open(os.path.splitext(world)[0] + ".json"))
         rooms = mc.marker_rooms(meta)
+        import yaml
+        overlay = yaml.safe_load(open(kw["extra_args"]["config"]))
         calls.append(dict(marker_id=marker_id, world=world, seed=seed, params=set_params,
-                          kind=meta["kind"], timeout=wall_timeout))
+                          kind=meta["kind"], timeout=wall_timeout, overlay=overlay))
         outcome = "found" if marker_id in rooms else "not_found"
         with open(os.path.join(run_dir, "result.json"), "w") as fh:
             json.dump(dict(result(outcome, rooms.get(marker_id)), sim_time_s=90.0), fh)
         return runner.MissionRun(0, False, 3.0, {}, [], os.path.join(run_dir, "mission.log"))
 
-    monkeypatch.setattr(mc, "run_mission", fake_run)
+    from apf_explorer.campaign import task
+    monkeypatch.setattr(task, "run_mission", fake_run)
     out, results = tmp_path / "runs", tmp_path / "results"
-    status = mc.main(["3", "--trap", "1", "--out", str(out), "--results", str(results)])
+    # through the campaign runner, in this process (--workers 0: no Dask)
+    status = mc.main(["3", "--trap", "1", "--out", str(out), "--results", str(results),
+                      "--workers", "0"])
     assert status == 1
     plan = mc.plan_runs(3, 1, 0, [582, 26, 8])
     assert [c["kind"] for c in calls] == ["random"] * 3 + ["trap"]
@@ -294,7 +300,8 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     room = variants[spec.variant].leg.marker_room
     assert calls[3]["marker_id"] == {"room1": 582, "room2": 26, "room3": 8}[room]
     assert all(os.path.isabs(c["world"]) and os.path.exists(c["world"]) for c in calls)
-    assert all(c["params"] == {mc.SUPERVISOR_ANALYSIS: False} for c in calls)
+    # the supervisor's own analysis off, through the launch's config overlay
+    assert all(c["overlay"] == {"mission_supervisor": {"analyze": False}} for c in calls)
     assert all(c["timeout"] == mc.BenchConfig().wall_timeout for c in calls)
     doc = json.load(open(results / "montecarlo.json"))
     assert doc["summary"]["runs"] == 3 and doc["summary"]["trap_runs"] == 1
@@ -304,6 +311,7 @@ def test_make_bench_run_of_three_worlds_and_a_trap(tmp_path, monkeypatch, capsys
     trap = doc["runs"][3]
     assert any(f.startswith("trap not entered") for f in trap["failures"])
     assert (results / "montecarlo.md").exists()
+    assert (out / "report.md").exists() and len((out / "results.csv").read_text().splitlines()) == 5
     assert "goals: MISSED" in capsys.readouterr().out
 
 
