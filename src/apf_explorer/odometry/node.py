@@ -143,7 +143,7 @@ class OdometryNode(object):
         cfg = read_params(get_param or rospy.get_param)
         self.cfg = cfg
         self.rate = cfg['rate']
-        self.stale_timeout = rospy.Duration.from_sec(cfg['stale_timeout'])
+        self.stale_timeout = cfg['stale_timeout']     # [s]; the loop's times are floats
         self.warn_period = cfg['warn_period']
         self.use_imu = cfg['yaw_source'] == 'imu'
         self.integrator = OdometryIntegrator(**{k: cfg[k] for k in _INTEGRATOR_KEYS})
@@ -151,11 +151,11 @@ class OdometryNode(object):
         # Inputs, written by the callbacks and read by the loop under this one lock.
         self._lock = threading.Lock()
         self._wheels = None          # (w_left, w_right) [rad/s], latest valid message
-        self._wheels_stamp = None    # rospy.Time of its arrival (simulated)
+        self._wheels_stamp = None    # [s] simulated time of its arrival
         self._imu_yaw = None         # latest raw IMU yaw [rad]
         self._imu_stamp = None
         self._imu_first_yaw = None   # raw yaw of the first IMU message since (re)start
-        self._last_time = None       # time of the previous loop iteration
+        self._last_time = None       # [ns] simulated time of the previous loop iteration
         self._pending_pose = None    # (x, y, yaw) of a reset_pose, for the loop to apply
         self.refusals = inputcheck.Refusals()
 
@@ -212,7 +212,7 @@ class OdometryNode(object):
         if problem is not None:
             self._refuse('diff_wheels/vel', problem)
             return
-        now = rospy.Time.now()
+        now = rospy.get_time()
         with self._lock:
             self._wheels = (float(data[0]), float(data[1]))
             self._wheels_stamp = now
@@ -229,7 +229,7 @@ class OdometryNode(object):
             self._refuse('imu', problem)
             return
         yaw = quaternion_yaw((qx, qy, qz, qw))
-        now = rospy.Time.now()
+        now = rospy.get_time()
         with self._lock:
             self._imu_yaw = yaw
             self._imu_stamp = now
@@ -277,21 +277,24 @@ class OdometryNode(object):
                       self.integrator.initial_yaw)
 
     def update(self, now):
-        """One cycle at time ``now`` (rospy.Time): integrate if possible, then publish."""
+        """One cycle at time ``now`` (rospy.Time): integrate if possible, then publish.
+        The arithmetic is on float seconds (genpy Time and Duration objects at 200 Hz
+        were a quarter of the node's interpreter time)."""
+        ns = now.secs * 1000000000 + now.nsecs
+        t = ns * 1e-9
         with self._lock:
             last = self._last_time
-            if last is not None and now < last:
+            if last is not None and ns < last:
                 jumped = True
             else:
                 jumped = False
-                self._last_time = now
+                self._last_time = ns
                 wheels, wheels_stamp = self._wheels, self._wheels_stamp
                 imu_yaw, imu_stamp = self._imu_yaw, self._imu_stamp
                 imu_first = self._imu_first_yaw
                 pose, self._pending_pose = self._pending_pose, None
         if jumped:
-            self.reset("simulated time moved backwards (%.3f s -> %.3f s)"
-                       % (last.to_sec(), now.to_sec()))
+            self.reset("simulated time moved backwards (%.3f s -> %.3f s)" % (last * 1e-9, t))
             return False
         if pose is not None:
             self.integrator.set_pose(*pose, raw_imu_yaw=imu_yaw if self.use_imu else None)
@@ -310,23 +313,23 @@ class OdometryNode(object):
         if last is None:
             dt = 0.0
         else:
-            dt = (now - last).to_sec()
+            dt = (ns - last) / 1e9        # as rospy.Duration.to_sec: the same bits
             if dt <= 0.0:
                 return False   # the clock has not moved: nothing new to stamp
-        stale = now - wheels_stamp > self.stale_timeout
-        if self.use_imu and now - imu_stamp > self.stale_timeout:
+        wheels_late = t - wheels_stamp > self.stale_timeout
+        stale = wheels_late
+        if self.use_imu and t - imu_stamp > self.stale_timeout:
             stale = True
             rospy.logwarn_throttle(self.warn_period, "odometry: no imu message for %.3f s: "
-                                   "holding the pose" % (now - imu_stamp).to_sec())
-        if now - wheels_stamp > self.stale_timeout:
+                                   "holding the pose" % (t - imu_stamp))
+        if wheels_late:
             rospy.logwarn_throttle(self.warn_period, "odometry: no diff_wheels/vel message "
-                                   "for %.3f s: holding the pose"
-                                   % (now - wheels_stamp).to_sec())
+                                   "for %.3f s: holding the pose" % (t - wheels_stamp))
         if stale:
             integ.hold()
         else:
             integ.step(wheels[0], wheels[1], dt, imu_yaw if self.use_imu else None)
-        if self._odom_loss and any(f.active(now.to_sec()) for f in self._odom_loss):
+        if self._odom_loss and any(f.active(t) for f in self._odom_loss):
             return True          # a fault window: the output is lost, not the state
         self.publish(now)
         return True
