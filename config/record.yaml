@@ -18,6 +18,7 @@ topics:
   # -- controller and mission (Fig. 20, outcome) ---------------------------------------
   - /navigation/tracking_error              # std_msgs/Float64, norm of eq. 46 on B [m], 100 Hz
   - /mission/status                         # the navigation node's state line
+  - /mission/result                         # std_msgs/String JSON, latched, once at the end: events
   - /aruco_marker_publisher/markers_list    # std_msgs/UInt32MultiArray, ids seen per frame
   # -- lidar, map (Fig. 16) -------------------------------------------------------------
   - /scan                                   # sensor_msgs/LaserScan, 40 Hz, ~3 kB each

@@ -342,9 +342,10 @@ def test_known_metrics_and_every_figure(imu_run, tmp_path):
         with open(path, "rb") as fh:
             assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
         assert os.path.getsize(path) > 5000
+        assert os.path.getsize(path[:-4] + ".svg") > 5000      # the SVG beside each PNG
     text = open(report).read()
     for name in names:
-        assert "](%s)" % name in text
+        assert "](%s)" % name in text and "[SVG](%s.svg)" % name[:-4] in text
     assert "| Outcome | found |" in text and "| Local minima | 2 |" in text
     assert "| Contacts | 3 |" in text
     assert "0.050 / 0.050" in text                              # error mean / max
@@ -456,7 +457,8 @@ def test_record_list_covers_what_the_analysis_reads():
     from apf_explorer.analysis.report import NEEDED, MAP, RTF, MARKERS_LIST, STATUS
     path = os.path.join(ROOT, "config", "record.yaml")
     topics = B.record_topics(path)
-    assert set(NEEDED) | {MAP, RTF, MARKERS_LIST, STATUS} <= set(topics)
+    from apf_explorer.analysis.report import MISSION_RESULT
+    assert set(NEEDED) | {MAP, RTF, MARKERS_LIST, STATUS, MISSION_RESULT} <= set(topics)
     assert "/clock" not in topics and not any("image" in t for t in topics)
     assert "/tf" not in topics                # read by no analysis: record_tf:=true adds it
     assert {"/tf", "/tf_static"} <= set(B.record_topics(path, tf=True))
@@ -515,3 +517,64 @@ def test_thinning_keeps_peaks_and_order():
     assert yy.max() == 5.0 and yy.min() == -3.0 and tt[-1] == t[-1]
     short_t, short_y = thin(t[:10], y[:10])
     assert len(short_t) == 10
+
+
+# ------------------------------------------------------------------------ mission events
+
+
+ROOMS_ENTERED = [{"t": 2.0, "room": "room1"}, {"t": 7.5, "room": "room2"}]
+MINIMA = [{"t": 6.25, "x": 0.5, "y": 0.2, "trigger": "eq35", "escape": "bracket"}]
+
+
+def _events_of(out):
+    return [(e["kind"], e["t"], e["label"])
+            for e in json.load(open(os.path.join(out, "analysis.json")))["runs"][0]["events"]]
+
+
+def test_the_report_marks_rooms_markers_and_minima_at_their_times(tmp_path):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    path = mission_bag(str(folder / "mission.bag"))
+    with open(folder / "result.json", "w") as fh:
+        json.dump({"outcome": "found", "target_id": 582, "rooms_entered": ROOMS_ENTERED,
+                   "minima": MINIMA, "rooms_visited": ["room1", "room2"]}, fh)
+    out = str(tmp_path / "out")
+    report, figures, (run,) = analyse([path], out=out, world="none")
+    # 582 first in markers_list at 4.0 s (the bag's 10 Hz list, from frame 40 on)
+    assert _events_of(out) == [("room", 2.0, "room1"), ("marker", 4.0, "id 582"),
+                               ("minimum", 6.25, ""), ("room", 7.5, "room2")]
+    text = open(report).read()
+    for key in ("fig17", "fig18", "fig08", "fig19", "fig15", "fig20", "fig21", "fig16"):
+        from apf_explorer.analysis.figures import title_of
+        assert "### %s" % title_of(key).split(" (report")[0] in text, key
+    assert "(report Fig. 17)" in text and "eq. 46, point B" not in text
+    assert not any("rooms_entered" in n for n in run.notes)
+
+
+def test_an_older_result_without_room_times_says_so(imu_run, tmp_path):
+    folder = tmp_path / "old"
+    folder.mkdir()
+    path = mission_bag(str(folder / "mission.bag"), topics=("gt", "odom", "markers"))
+    with open(folder / "result.json", "w") as fh:
+        json.dump({"outcome": "found", "rooms_visited": ["room1"]}, fh)
+    out = str(tmp_path / "out")
+    _, _, (run,) = analyse([path], out=out, world="none")
+    assert _events_of(out) == [("marker", 4.0, "id 582")]
+    assert any("no rooms_entered" in n for n in run.notes)
+
+
+def test_without_result_json_the_bags_mission_result_is_read(tmp_path):
+    path = str(tmp_path / "mission.bag")
+    b = BagBuilder()
+    for k in range(101):
+        t = k / 10.0
+        b.add(t, "/odom", "nav_msgs/msg/Odometry", b.odometry(t, 0.1 * k, 0.0, 0.0, 1.0, 0.0))
+    b.add(9.9, "/mission/result", "std_msgs/msg/String", b.T("std_msgs/msg/String")(
+        data=json.dumps({"outcome": "found", "target_id": 582, "rooms_entered":
+                         ROOMS_ENTERED, "minima": MINIMA})))
+    b.write(path)
+    out = str(tmp_path / "out")
+    report, _, (run,) = analyse([path], out=out, world="none")
+    assert run.result["outcome"] == "found" and run.result_note == "/mission/result in the bag"
+    assert [k for k, _, _ in _events_of(out)] == ["room", "minimum", "room"]
+    assert "| Outcome | found |" in open(report).read()

@@ -44,3 +44,18 @@ def test_records_off_the_schema_are_refused_in_one_line(record, why):
 def test_extra_keys_are_kept():
     record = {'outcome': 'aborted', 'reason': 'r', 'failed_node': '/sim', 'contacts': 0}
     assert mission_result.parse(json.dumps(record)) == record
+
+
+def test_the_record_times_each_room_entered():
+    mission, _ = default_mission(99)                   # no target: all three rooms
+    trace = ideal_run(mission, IDEAL_MARKERS)
+    record = mission_result.check(mission.result())
+    # the step a room's exploration begins is the step the mission arrived in it
+    first = {}
+    for t, _, _, _, _, state, room, _ in trace:
+        if state == 'explore':
+            first.setdefault(room, t)
+    assert [e['room'] for e in record['rooms_entered']] == record['rooms_visited'] \
+        == ['room1', 'room2', 'room3']
+    for entry in record['rooms_entered']:
+        assert entry['t'] == pytest.approx(first[entry['room']], abs=0.006)

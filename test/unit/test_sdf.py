@@ -131,8 +131,13 @@ def test_marker_primitives(rooms):
     assert (kinds.count("cube"), kinds.count("cylinder"), len(items)) == (23, 3, 26)
     assert len({i["id"] for i in items}) == len(items)
     labelled = {i["text"]: i for i in items if i["text"] is not None}
-    assert sorted(labelled) == ["26", "582", "8"]
-    assert labelled["582"]["scale"] == PLATE_SIZE and labelled["582"]["ns"] == "aruco_582"
+    assert sorted(labelled) == ["ArUco 26", "ArUco 582", "ArUco 8"]
+    assert labelled["ArUco 582"]["scale"] == PLATE_SIZE
+    assert labelled["ArUco 582"]["ns"] == "aruco_582"
+    # each label in front of its marker, off the wall, where a top view shows it
+    for m in aruco_markers(rooms):
+        offset = np.subtract(labelled["ArUco %d" % m.id]["label_position"], m.position)
+        assert np.dot(offset[:2], m.normal[:2]) > 0.5 and offset[2] > 0
     for item in items:
         assert math.isclose(np.linalg.norm(item["quaternion"]), 1.0)
         assert len(item["position"]) == len(item["scale"]) == 3 and len(item["rgba"]) == 4

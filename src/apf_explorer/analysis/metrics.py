@@ -47,6 +47,18 @@ def interpolate(t_src, v_src, t_query):
     return out
 
 
+def held(t_src, v_src, t_query):
+    """``v_src`` at ``t_query`` as a command is applied: the last sample at or before each
+    query time (zero-order hold); NaN before the first sample. ``t_src`` non-decreasing."""
+    t_src, v_src = np.asarray(t_src, dtype=float), np.asarray(v_src, dtype=float)
+    t_query = np.asarray(t_query, dtype=float)
+    idx = np.searchsorted(t_src, t_query, side="right") - 1
+    out = np.full(t_query.shape, np.nan)
+    ok = idx >= 0
+    out[ok] = v_src[idx[ok]]
+    return out
+
+
 def interpolate_angle(t_src, angle_src, t_query):
     """An angle at ``t_query`` (unwrapped, interpolated, wrapped to [-pi, pi))."""
     return wrap_angle(interpolate(t_src, np.unwrap(np.asarray(angle_src, dtype=float)),

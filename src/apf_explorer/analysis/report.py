@@ -3,13 +3,15 @@
 Report chapter 8 ("Simulation example") analysed the worst-case mission from a rosbag;
 :func:`analyse_run` computes the same quantities from a bag read by :mod:`.bag` with
 :mod:`.metrics`, and :func:`write_report` draws the figures with :mod:`.figures`
-(Figs. 8, 15-21) and writes ``report.md`` (images and key figures: outcome, mission
+(Figs. 8, 15-21, PNG and SVG, the mission's events on the time plots:
+:func:`mission_events`) and writes ``report.md`` (images and key figures: outcome, mission
 time, path length, odometry error, contacts, local minima, topic rates against their
 nominal rates) plus ``analysis.json`` (the same key figures, machine-readable).
 
 The run folder is the bag's folder: a ``result.json`` there (written by the navigation
 node) gives outcome, marker id, room, mission time, local minima and the navigation
-node's path length; a map_server map (NAME.yaml + NAME.pgm) there gives Fig. 16, else
+node's path length, and the times of the rooms entered and the local minima (without
+it, the bag's /mission/result); a map_server map (NAME.yaml + NAME.pgm) there gives Fig. 16, else
 the last /map in the bag does. Given the world (:class:`.map_scores.TrueWorld`), that
 map is scored against its true surfaces along the bag's ground-truth path (precision,
 wall recall, false-occupied rate, displacement: :mod:`.map_scores`, the scores
@@ -47,6 +49,7 @@ CONTACTS = "/sim/contacts"
 RTF = "/sim/real_time_factor"
 MARKERS_LIST = "/aruco_marker_publisher/markers_list"
 STATUS = "/mission/status"
+MISSION_RESULT = "/mission/result"   # std_msgs/String: the result record (JSON), latched
 MAP = "/map"
 CAMERA = "/camera/rgb/image_raw"
 ARUCO_RESULT = "/aruco_marker_publisher/result"
@@ -69,8 +72,8 @@ NEEDED = {
     IMU: "Fig. 19 (yaw)",
     ENCODERS: "Fig. 15 (wheel speeds)",
     JOINT_STATES: "Fig. 15 (wheel speeds)",
-    LEFT_COMMAND: "Fig. 21 (wheel commands), mission time",
-    RIGHT_COMMAND: "Fig. 21 (wheel commands), mission time",
+    LEFT_COMMAND: "Figs. 15, 21 (wheel commands), mission time",
+    RIGHT_COMMAND: "Figs. 15, 21 (wheel commands), mission time",
     TRACKING: "Fig. 20 (controller tracking error)",
     CONTACTS: "contact count",
     SCAN: "its rate",
@@ -96,7 +99,11 @@ RESULT_KEYS = {
 class Figure:
     key: str          # 'fig17' ...
     title: str
-    file: str         # file name in the output folder
+    file: str         # PNG file name in the output folder (the SVG beside it)
+
+    @property
+    def svg(self):
+        return os.path.splitext(self.file)[0] + ".svg"
 
 
 @dataclass
@@ -186,6 +193,37 @@ def read_result(folder):
     return doc, RESULT_FILE
 
 
+def result_in_bag(bag):
+    """The last result record on the bag's /mission/result (a dict), or None."""
+    s = bag.get(MISSION_RESULT)
+    if s is None or "data" not in s.fields or not len(s["data"]):
+        return None
+    try:
+        doc = json.loads(str(s["data"][-1]))
+    except ValueError:
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def mission_events(run):
+    """The events the time plots mark (figures.Event, in time order): each room entered
+    (the result's ``rooms_entered``), each ArUco id at its first reading
+    (/aruco_marker_publisher/markers_list) and each local minimum (the result's
+    ``minima``); a record without times gives no event."""
+    from apf_explorer.analysis.figures import Event
+    out = []
+    result = run.result or {}
+    for item in result.get("rooms_entered") or ():
+        if isinstance(item, dict) and _number(item.get("t")):
+            out.append(Event(float(item["t"]), "room", str(item.get("room", ""))))
+    for marker, t in run.markers_seen.items():
+        out.append(Event(float(t), "marker", "id %d" % marker))
+    for item in result.get("minima") or ():
+        if isinstance(item, dict) and _number(item.get("t")):
+            out.append(Event(float(item["t"]), "minimum"))
+    return sorted(out, key=lambda e: (e.t, e.kind))
+
+
 def _wheel_pair(series, left_joint, right_joint):
     """(t, left, right) of joint_states velocities, or None if the joints are absent."""
     kl, kr = "velocity:" + left_joint, "velocity:" + right_joint
@@ -204,6 +242,14 @@ def analyse_run(bag_path, label=None, align="none", left_joint=LEFT_JOINT,
     bag = read_bag(bag_path)
     run = RunAnalysis(label or bag.name, bag)
     run.result, run.result_note = read_result(os.path.dirname(os.path.abspath(bag_path)))
+    if run.result is None:
+        recorded = result_in_bag(bag)
+        if recorded is not None:
+            run.result, run.result_note = recorded, "%s in the bag" % MISSION_RESULT
+    if run.result is not None and run.result.get("rooms_visited") \
+            and "rooms_entered" not in run.result:
+        run.notes.append("the result has no rooms_entered (a run before it was recorded): "
+                         "the time plots do not mark the rooms")
 
     for topic, use in NEEDED.items():
         if not bag.has(topic):
@@ -379,39 +425,40 @@ def draw_run(run, out_dir, footprints, markers, map_yaml=None, prefix="", truth=
     from apf_explorer.analysis import figures as F
     from apf_explorer.mapping.mapfile import MapFileError, load_map
 
-    def add(key, title, name, draw):
+    def add(key, name, draw, detail=""):
         file = prefix + name
-        draw(os.path.join(out_dir, file))
-        run.figures.append(Figure(key, title, file))
+        F.save(draw(), os.path.join(out_dir, file))
+        run.figures.append(Figure(key, F.title_of(key, detail), file))
 
+    events = mission_events(run)
     paths = []
     if run.odom_xy is not None:
         paths.append(("odometry (/odom)", run.odom_xy[1], run.odom_xy[2]))
     if run.truth_xy is not None:
         paths.append(("ground truth", run.truth_xy[1], run.truth_xy[2]))
     if paths:
-        add("fig17", "Fig. 17: robot path by odometry and ground truth", "fig17_path.png",
-            lambda p: F.path_figure(p, paths, footprints, markers, run.minima_positions,
-                                    title="Robot path (%s)" % run.label))
+        add("fig17", "fig17_path.png",
+            lambda: F.path_figure(paths, footprints, markers, run.minima_positions,
+                                  detail=run.label))
     if run.odom_error is not None:
-        add("fig18", "Fig. 18: odometry error in x and y", "fig18_xy_error.png",
-            lambda p: F.xy_error_figure(p, run.odom_error))
-        add("fig08", "Fig. 8: norm of the odometry position error", "fig08_error_norm.png",
-            lambda p: F.error_norm_figure(p, [(run.label, run.odom_error)]))
+        add("fig18", "fig18_xy_error.png",
+            lambda: F.xy_error_figure(run.odom_error, events))
+        add("fig08", "fig08_error_norm.png",
+            lambda: F.error_norm_figure([(run.label, run.odom_error)], events))
     if run.yaw is not None:
-        add("fig19", "Fig. 19: yaw from the IMU versus ground truth", "fig19_yaw.png",
-            lambda p: F.yaw_figure(p, run.yaw))
+        add("fig19", "fig19_yaw.png",
+            lambda: F.yaw_figure(run.yaw, events=events))
     if run.encoders is not None or run.joint_states is not None:
-        add("fig15", "Fig. 15: wheel speeds, /diff_wheels/vel versus /joint_states",
-            "fig15_wheel_speeds.png",
-            lambda p: F.wheel_speeds_figure(p, run.encoders, run.joint_states))
+        add("fig15", "fig15_wheel_speeds.png",
+            lambda: F.wheel_speeds_figure(run.encoders, run.joint_states, run.commands,
+                                          events))
     if run.tracking is not None:
-        add("fig20", "Fig. 20: controller tracking error (eq. 46)", "fig20_tracking_error.png",
-            lambda p: F.tracking_error_figure(p, run.tracking))
+        add("fig20", "fig20_tracking_error.png",
+            lambda: F.tracking_error_figure(run.tracking, events))
     if run.commands:
-        add("fig21", "Fig. 21: commanded wheel speeds", "fig21_wheel_commands.png",
-            lambda p: F.wheel_commands_figure(p, run.commands.get("left"),
-                                              run.commands.get("right")))
+        add("fig21", "fig21_wheel_commands.png",
+            lambda: F.wheel_commands_figure(run.commands.get("left"),
+                                            run.commands.get("right"), events))
 
     folder = os.path.dirname(run.bag.path)
     source = map_yaml or find_map(folder)
@@ -432,8 +479,8 @@ def draw_run(run, out_dir, footprints, markers, map_yaml=None, prefix="", truth=
     if grid is not None:
         data, resolution, origin, what = grid
         overlay = ("odometry", run.odom_xy[1], run.odom_xy[2]) if run.odom_xy else None
-        add("fig16", "Fig. 16: generated map (%s)" % what, "fig16_map.png",
-            lambda p: F.map_figure(p, data, resolution, origin, overlay))
+        add("fig16", "fig16_map.png", lambda: F.map_figure(data, resolution, origin, overlay),
+            what)
         if truth is not None:
             score_run_map(run, truth, data, resolution, origin)
     else:
@@ -589,6 +636,8 @@ def _run_json(run):
                             "time_base": r.basis} for r in run.rates},
         "missing": run.missing,
         "figures": [f.file for f in run.figures],
+        "figures_svg": [f.svg for f in run.figures],
+        "events": [{"t": e.t, "kind": e.kind, "label": e.label} for e in mission_events(run)],
         "notes": run.notes,
         "result": run.result,
         "map_scores": run.map_scores.as_dict() if run.map_scores is not None else None,
@@ -609,11 +658,10 @@ def write_report(runs, out_dir, footprints=(), markers=(), map_yaml=None, world_
     combined = None
     with_error = [r for r in runs if r.odom_error is not None]
     if len(runs) > 1 and with_error:
-        combined = Figure("fig08", "Fig. 8: odometry error norm, %s"
-                          % " versus ".join(r.label for r in with_error),
-                          "fig08_error_norm_compared.png")
-        F.error_norm_figure(os.path.join(out_dir, combined.file),
-                            [(r.label, r.odom_error) for r in with_error])
+        versus = " versus ".join(r.label for r in with_error)
+        combined = Figure("fig08", F.title_of("fig08", versus), "fig08_error_norm_compared.png")
+        F.save(F.error_norm_figure([(r.label, r.odom_error) for r in with_error],
+                                   detail=versus), os.path.join(out_dir, combined.file))
 
     main = runs[0]
     lines = ["# Mission analysis: %s" % " versus ".join(r.label for r in runs), ""]
@@ -655,13 +703,15 @@ def write_report(runs, out_dir, footprints=(), markers=(), map_yaml=None, world_
 
     lines += ["## Figures", ""]
     if combined is not None:
-        lines += ["### %s" % combined.title, "", "![%s](%s)" % (combined.title, combined.file), ""]
+        lines += ["### %s" % combined.title, "", "![%s](%s)" % (combined.title, combined.file),
+                  "", "[SVG](%s)" % combined.svg, ""]
     for run in runs:
         if len(runs) > 1:
             lines += ["### Run %s" % run.label, ""]
         for fig in run.figures:                      # in the order of chapter 8
             lines += ["#### %s" % fig.title if len(runs) > 1 else "### %s" % fig.title, "",
-                      "![%s](%s)" % (fig.title, fig.file), ""]
+                      "![%s](%s)" % (fig.title, fig.file), "",
+                      "[SVG](%s)" % fig.svg, ""]
         drawn = {f.key for f in run.figures}
         absent = [k for k in ("fig08", "fig15", "fig16", "fig17", "fig18", "fig19", "fig20",
                               "fig21") if k not in drawn]

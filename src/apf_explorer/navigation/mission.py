@@ -174,6 +174,7 @@ class Mission:
         self.found = False
         self.found_in_room = None
         self.rooms_visited = []
+        self.rooms_entered = []           # (t [s], room name) of each arrival
         self.ids_seen = []
         self.t_start = None
         self.t_end = None
@@ -279,6 +280,7 @@ class Mission:
             minima=[{'t': round(m.t, 2), 'x': round(m.position[0], 3),
                      'y': round(m.position[1], 3), 'trigger': m.trigger,
                      'escape': m.escape} for m in self.minima],
+            rooms_entered=[{'t': round(t, 2), 'room': name} for t, name in self.rooms_entered],
         ).to_dict()
 
     # -- the state table --------------------------------------------------------------
@@ -295,6 +297,7 @@ class Mission:
     def _enter_room(self, obs, _):
         room = self.cfg.rooms[self._room_index]
         self.rooms_visited.append(room.name)
+        self.rooms_entered.append((obs.t, room.name))
         back = self._trail.point_back(self.cfg.retrace_distance)
         if back is not None:
             self._entry[room.name] = back

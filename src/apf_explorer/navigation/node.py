@@ -692,8 +692,8 @@ class NavigationNode(object):
             out.markers.append(self._marker('goals', i, Marker.SPHERE, gx, gy, 0.1,
                                             (0.3, 0.3, 0.3), _color(0.9, 0.1, 0.1, 0.8)))
             out.markers.append(self._marker('goal_labels', i, Marker.TEXT_VIEW_FACING,
-                                            gx, gy, 0.5, (0.3, 0.3, 0.3),
-                                            _color(0.9, 0.1, 0.1), name))
+                                            gx, gy + 0.45, 0.5, (0.45, 0.45, 0.45),
+                                            _color(1.0, 1.0, 1.0), name))  # above the dot
         self.p_markers.publish(out)
 
     def _publish_viz(self, obs, cmd):

@@ -26,6 +26,7 @@ FIELDS = {
     'reason': ((str,), "one line: why the mission ended so"),
     'found_in_room': ((str, _NONE), "the room the target was read in (None: transit, home, not found)"),
     'rooms_visited': ((list,), "rooms arrived at, in order"),
+    'rooms_entered': ((list,), "[{t, room}] the same with the simulated time [s] of arrival"),
     'ids_seen': ((list,), "marker ids read, in order of first reading"),
     'sim_time_s': (_NUMBER + (_NONE,), "[s] simulated, start to end"),
     'wall_time_s': (_NUMBER + (_NONE,), "[s] wall clock, start to end"),
@@ -55,6 +56,7 @@ class MissionResult:
     escapes: Dict[str, int]
     plans: List[dict] = field(default_factory=list)
     minima: List[dict] = field(default_factory=list)
+    rooms_entered: List[dict] = field(default_factory=list)
 
     def to_dict(self):
         """The JSON-ready record, keys in :data:`FIELDS`' order."""

@@ -382,11 +382,11 @@ class SimNode:
                 t.ns = "labels"
                 t.id = i
                 t.type = Marker.TEXT_VIEW_FACING
-                t.pose.position = Point(prim["position"][0], prim["position"][1],
-                                        prim["position"][2] + 0.3)
+                t.pose.position = Point(*prim.get("label_position", (
+                    prim["position"][0], prim["position"][1], prim["position"][2] + 0.3)))
                 t.pose.orientation.w = 1.0
-                t.scale.z = 0.3
-                t.color = ColorRGBA(0.1, 0.1, 0.1, 1.0)
+                t.scale.z = 0.4                     # [m] readable in a whole-world view
+                t.color = ColorRGBA(1.0, 0.85, 0.2, 1.0)   # amber on the dark unknown map
                 t.text = prim["text"]
                 out.markers.append(t)
         return out

@@ -14,8 +14,9 @@ Topics (relative names; launch/aruco.launch remaps ``image`` and ``camera_info``
 - publishes, in its private namespace, for every processed image:
   ``~markers_list`` (std_msgs/UInt32MultiArray): the ids seen, sorted, empty ``data``
   when none is seen;
-  ``~markers`` (visualization_msgs/MarkerArray): one CUBE marker per detection, ``id``
-  = the ArUco id, ``ns`` 'aruco', ``text`` the id, ``pose`` the marker centre (OpenCV
+  ``~markers`` (visualization_msgs/MarkerArray): per detection a TEXT_VIEW_FACING label
+  'ArUco <id>' (``ns`` 'aruco_label', 0.3 m in front of the face) then one CUBE marker,
+  ``id`` = the ArUco id, ``ns`` 'aruco', ``text`` the id, ``pose`` the marker centre (OpenCV
   marker axes: x right, y up, z out of the printed face) in the camera frame or in
   ``~reference_frame``, scale = marker_size x marker_size x 1 mm, header stamp = the
   image's; only when at least one marker with a pose is seen (aruco_ros sends its own
@@ -361,8 +362,28 @@ class ArucoMarkerPublisher(object):
             m.color = ColorRGBA(0.1, 0.9, 0.1, 0.8)
             m.lifetime = rospy.Duration(self.cfg['marker_lifetime'])
             m.text = str(det.id)
+            out.markers.append(self._label(m, position, orientation))
             out.markers.append(m)
         return out
+
+    LABEL_OFFSET = 0.3      # [m] the label in front of the printed face, towards the camera
+    LABEL_HEIGHT = 0.35     # [m] text height in rviz
+
+    def _label(self, cube, position, orientation):
+        """The cube's id as rviz text ('ArUco <id>', ns 'aruco_label', same id, frame,
+        stamp and lifetime) just in front of the marker's face: a 9 cm cube alone is a
+        dot in a map-sized view."""
+        m = Marker()
+        m.header = cube.header
+        m.ns, m.id, m.type, m.action = 'aruco_label', cube.id, Marker.TEXT_VIEW_FACING, Marker.ADD
+        (m.pose.position.x, m.pose.position.y, m.pose.position.z) = compose(
+            position, orientation, (0.0, 0.0, self.LABEL_OFFSET), (0.0, 0.0, 0.0, 1.0))[0]
+        m.pose.orientation.w = 1.0
+        m.scale.z = self.LABEL_HEIGHT
+        m.color = ColorRGBA(0.2, 1.0, 0.2, 1.0)
+        m.lifetime = cube.lifetime
+        m.text = "ArUco %d" % cube.id
+        return m
 
     @staticmethod
     def _image(header, array):

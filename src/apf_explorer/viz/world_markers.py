@@ -8,6 +8,7 @@ from apf_explorer.worlds.derived import aruco_markers
 
 MARKER_INK_RGBA = (0.0, 0.0, 0.0, 1.0)   # the printed marker drawn on its plate in rviz
 MARKER_INK_THICKNESS = 0.001             # [m]
+LABEL_OFFSET = 0.6                       # [m] a marker's label in front of its plate
 
 
 def _vector(values):
@@ -34,8 +35,9 @@ def marker_primitives(world):
     Each is a dict: ns (model name), id (unique int), kind ('cube', 'cylinder' or
     'sphere'), position (x, y, z) [m], quaternion (x, y, z, w), scale (x, y, z) [m]: full
     sizes as visualization_msgs/Marker wants them, rgba (0..1), text (None; for the plate
-    of an ArUco marker its id, e.g. '582', to show as a label). A marker's plate is
-    followed by a black square of its printed size on the plate's front face.
+    of an ArUco marker 'ArUco <id>', e.g. 'ArUco 582', to show as a label, with
+    label_position (x, y, z) [m]: in front of the plate, off the wall). A marker's plate
+    is followed by a black square of its printed size on the plate's front face.
     """
     items = []
     markers = {m.model: m for m in aruco_markers(world)}
@@ -46,8 +48,12 @@ def marker_primitives(world):
         marker = markers.get(ns)
         items.append(_primitive(ns, "cube" if shape.kind == "box" else shape.kind,
                                 placed.position, placed.quaternion, _extent(shape),
-                                shape.rgba, text=None if marker is None else str(marker.id)))
+                                shape.rgba,
+                                text=None if marker is None else "ArUco %d" % marker.id))
         if marker is not None:
+            items[-1]["label_position"] = tuple(
+                float(v) for v in np.array(marker.position)
+                + np.array(marker.normal) * LABEL_OFFSET + np.array([0.0, 0.0, 0.3]))
             ink = np.array(marker.position) + np.array(marker.normal) * MARKER_INK_THICKNESS / 2
             items.append(_primitive(ns, "cube", ink, marker.quaternion,
                                     (MARKER_INK_THICKNESS, marker.size, marker.size),
