@@ -42,3 +42,37 @@ def test_every_display_listens_where_the_mission_publishes():
     assert topics["Odometry path"] == "/paths/odom"
     assert topics["Ground-truth path"] == "/paths/ground_truth"
     assert _config()["Visualization Manager"]["Global Options"]["Fixed Frame"] == "map"
+
+
+def _dock_areas(state_hex):
+    """{dock area index: [panel names]} of a QMainWindow State (Qt 5 saveState: marker
+    0xff, version, 0xfd, the areas, each a sequence of named dock widgets)."""
+    import struct
+    data = bytes.fromhex(state_hex)
+    pos = 8
+    assert data[pos] == 0xfd
+    (count,) = struct.unpack_from(">i", data, pos + 1)
+    pos += 5
+    areas = {}
+    for _ in range(count):
+        area, _, _ = struct.unpack_from(">iii", data, pos)
+        pos += 12
+        assert data[pos] == 0xfc                     # a sequence, not tabs
+        (n,) = struct.unpack_from(">i", data, pos + 2)
+        pos += 6
+        names = []
+        for _ in range(n):
+            assert data[pos] == 0xfb
+            (length,) = struct.unpack_from(">I", data, pos + 1)
+            names.append(data[pos + 5:pos + 5 + length].decode("utf-16-be"))
+            pos += 5 + length + 1 + 16               # flags, pos, size, min, max
+        areas[area] = names
+    return areas
+
+
+def test_the_time_panel_spans_the_bottom_and_the_rest_stay_left():
+    geometry = _config()["Window Geometry"]
+    # Qt's dock areas: 0 left, 3 bottom; without a state rviz stacks the Time panel on
+    # the left and its width squeezes the 3D view
+    assert _dock_areas(geometry["QMainWindow State"]) == {
+        0: ["ArUco result", "Displays", "Views"], 3: ["Time"]}
