@@ -110,6 +110,14 @@ def test_mission_reads_the_id_in_its_room_and_returns_to_base(ros_env, tmp_path,
             assert (row['nominal_hz'], row['published_hz']) == (recorded, published), row
             assert abs(row['rate_hz'] / recorded - 1.0) < 0.02, (topic, row)
         assert rates['/joint_states']['published_hz'] is None     # recorded whole
+        # every figure also as SVG; the time plots' events: room 1 entered, 582 read
+        assert (run_dir / 'fig17_path.svg').exists()
+        assert (run_dir / 'fig15_wheel_speeds.svg').exists()
+        events = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['events']
+        marks = [(e['kind'], e['label']) for e in events]
+        assert ('room', 'room1') in marks and ('marker', 'id 582') in marks, events
+        assert [e['t'] for e in events if e['kind'] == 'room'] == \
+            [e['t'] for e in r['rooms_entered']], events
         assert run.truth_count > 0.9 * 100.0 * r['sim_time_s'], run.truth_count
 
 
