@@ -231,9 +231,13 @@ def test_node_alone_survives_bad_images_and_waits_for_camera_info(ros_env):
         wait_until(lambda: log_has("camera_info received"), 30, "camera_info to be taken")
         send_and_wait(image_msg(picture, "rgb8", stamp), [582])
         wait_until(lambda: markers.count > 0, 30, "a markers message")
-        (mk,) = markers.last.markers
-        assert mk.header.frame_id == "test_camera" and mk.id == 582
+        label, mk = markers.last.markers          # the 'ArUco <id>' text, then the cube
+        assert mk.header.frame_id == "test_camera" and mk.id == 582 and mk.ns == "aruco"
         assert mk.pose.position.z == pytest.approx(0.09 * FX / 98, rel=POSE_TOLERANCE)
+        assert (label.ns, label.id, label.text) == ("aruco_label", 582, "ArUco 582")
+        assert label.header.frame_id == "test_camera"
+        # 0.3 m out of the printed face, which faces the camera: 0.3 m nearer
+        assert label.pose.position.z == pytest.approx(mk.pose.position.z - 0.3, abs=0.05)
         assert "Traceback" not in open(node.log_path).read()
     finally:
         for log in (lists, markers):
