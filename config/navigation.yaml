@@ -15,11 +15,15 @@ max_stale_time: 30.0     # [s] simulated; an input missing (or stale) this long 
                          # good: the mission ends aborted, "no /odom for 30.0 s ...", the
                          # robot stopped (while the wheels are held the mission is not
                          # stepped, so its max_time would never come)
-odom_wait_age: 0.03      # [s] simulated; before a cycle the controller waits (wall time,
+odom_wait_age: 0.001     # [s] simulated; before a cycle the controller waits (wall time,
                          # before the setpoint that lets the lockstepped simulator go on)
                          # for an /odom older than this whose messages are on their way:
                          # the lockstep's hold on the odometry (mission.launch's lockstep
-                         # topics are the setpoint only)
+                         # topics are the setpoint only). 1 ms: each cycle tracks with the
+                         # /odom of its own time, on any machine (0.03 let it use one up to
+                         # 30 ms old when the odometry lagged: mission 8 then read 582 a
+                         # step earlier, 151.4 s instead of 164.4, odometry error 0.120 /
+                         # 0.244 m against 0.051 / 0.143, one bench/mission each)
 scan_wait_age: 0.1       # [s] simulated; ... and for a /scan older than this (a receiving
                          # thread behind the node's clock on a loaded machine)
 input_wait_wall: 1.0     # [s wall] ... at most this long; an input given up on is not

@@ -139,7 +139,7 @@ SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
           "simulated; an input missing (or stale) this long is lost for good: the mission "
           "ends aborted, \"no /odom for 30.0 s ...\", the robot stopped (while the wheels are "
           "held the mission is not stepped, so its max_time would never come)", above=0),
-    Param('odom_wait_age', 0.03, float, 's',
+    Param('odom_wait_age', 0.001, float, 's',
           "simulated; before a cycle the controller waits", above=0),
     Param('scan_wait_age', 0.1, float, 's',
           "simulated; ... and for a /scan older than this", above=0),

@@ -178,8 +178,8 @@ class CatchUp:
     ``wall_limit``, and its stop still comes ``stale_timeout`` of simulated time after
     its last message. ``names``: the inputs waited for (those the lockstep covers by
     way of the controller: /odom, /scan), a subset of ``watch``'s; ``hold_age``: one
-    age for all or {name: age}. With a tight age for /odom (30 ms) this is also the
-    lockstep's hold on the odometry: the simulator, held for the setpoint, cannot run
+    age for all or {name: age}. With a tight age for /odom (1 ms: the odometry of the
+    cycle's own time) this is also the lockstep's hold on the odometry: the simulator, held for the setpoint, cannot run
     ahead of the odometry the controller used, so /odom need not be a lockstep topic
     of its own (100 messages a simulated second fewer for both processes).
 
