@@ -4,19 +4,14 @@
 
 generator:
   base_world: worlds/rooms.world        # the world every generated world starts from
-  navigation_config: config/navigation.yaml   # rooms' arrival points and the base (goals)
-  # Rooms as original-world.md gives them, approximately: [x_min, x_max, y_min, y_max].
-  # Each side is snapped to the wall faces the SDF has within face_snap of it (facing
-  # into the room); the innermost face found is the room's interior boundary. A room's
-  # marker is the base world's marker inside it.
-  rooms:
-    room1: [5.0, 10.0, -10.0, 0.0]
-    room2: [-10.0, -5.0, -10.0, 0.58]
-    room3: [5.0, 10.0, 0.0, 10.0]
+  # The rooms (interiors, arrival points), the base and the spawn point are the base
+  # world's own (its mission file, worlds/rooms.mission.yaml). Each interior side is
+  # snapped to the wall faces the SDF has within face_snap of it (facing into the room);
+  # the innermost face found is the room's boundary. A room's marker is the base world's
+  # marker inside it.
   face_snap: 0.35          # [m] how far a wall face may lie from an approximate room side
   face_tolerance: 0.05     # [m] a face this far outside the interior still bounds the room
                            #     (room 1's west side: faces at x 5.083 and 5.1)
-  spawn: [0.0, 0.0]        # [m] the robot's spawn point (sim.launch's x, y)
 
   # -- markers: moved to a random place on an inner wall face of their own room ----------
   marker_z: [0.1, 0.5]     # [m] height of the marker centre, uniform in this range (issue 9)

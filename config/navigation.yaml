@@ -58,14 +58,14 @@ seed: 0                  # random escapes (numpy generator seed)
 result_file: ""          # JSON result written at the end; "" = none (launch arg)
 
 # -- goals: the only map knowledge (original-world.md) ----------------------------------
-# name, goal: arrival point [m] in the odom frame (= world at start), direction: the way
-# the room extends from it (the report's "y decreased by 1"), max_steps: exploration
-# steps at most (the lidar usually ends the room first, see far_side_distance).
-rooms:
-  - {name: room1, goal: [7.80, -2.50], direction: [0.0, -1.0], max_steps: 8}
-  - {name: room2, goal: [-7.50, -1.50], direction: [0.0, -1.0], max_steps: 8}
-  - {name: room3, goal: [7.50, 8.00], direction: [0.0, -1.0], max_steps: 8}
-base: [0.0, 0.0]         # [m] start and end of the mission
+# The rooms and the base come from the world's own mission file, NAME.mission.yaml beside
+# the NAME.world of ~world (apf_explorer.worlds.mission; worlds/rooms.mission.yaml has the
+# original three). Set here (or with config:=) they replace the world's, whole:
+# rooms: - {name, goal: arrival point [m] in the odom frame (= world at start), direction:
+# the way the room extends from it (the report's "y decreased by 1"), max_steps:
+# exploration steps at most (the lidar usually ends the room first, see far_side_distance)}
+rooms: []                # [] = the world's rooms
+base: []                 # [m] start and end of the mission; [] = the world's base
 
 # -- APF planner (eqs. 17-35) -------------------------------------------------------------
 k_a: 1.7                 # attractive gain (report 1.6); cruise speed ~ k_a / k_d = 0.85 m/s

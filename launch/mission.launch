@@ -22,9 +22,9 @@
   <arg name="profile" default="default" doc="navigation parameter profile: default (tuned) or report (the report's exact gains)"/>
   <arg name="result_file" default="" doc="the navigation node's JSON result; empty = navigation_result.json in the run folder (the supervisor writes result.json there in any case)"/>
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
-  <arg name="x" default="0.0" doc="spawn x [m] (the base is 0 0 0)"/>
-  <arg name="y" default="0.0" doc="spawn y [m]"/>
-  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="x" default="" doc="spawn x [m]; empty = the world's spawn pose (its mission file NAME.mission.yaml; rooms.world: 0 0 0)"/>
+  <arg name="y" default="" doc="spawn y [m]; empty = the world's"/>
+  <arg name="yaw" default="" doc="spawn yaw [rad]; empty = the world's"/>
   <arg name="run_dir" default="" doc="folder for result.json, bag, map and report; empty = runs/date-time"/>
   <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
   <arg name="lockstep_topics" default="[/navigation/setpoint]"
@@ -52,6 +52,7 @@
   </include>
   <include file="$(find apf_explorer)/launch/odometry.launch">
     <arg name="odometry" value="$(arg odometry)"/>
+    <arg name="world" value="$(arg world)"/>
     <arg name="calibration_file" value="$(arg calibration_file)"/>
     <arg name="x" value="$(arg x)"/>
     <arg name="y" value="$(arg y)"/>
@@ -64,6 +65,7 @@
   <!-- not required here: the supervisor ends the launch once it has saved the results -->
   <include file="$(find apf_explorer)/launch/navigation.launch">
     <arg name="marker_id" value="$(arg marker_id)"/>
+    <arg name="world" value="$(arg world)"/>
     <arg name="profile" value="$(arg profile)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="false"/>

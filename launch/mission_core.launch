@@ -10,9 +10,9 @@
   <arg name="marker_id" default="8" doc="id of the marker to find (0..1023; default 8, the worst case); ask (or empty, from an including launch file) = ask on the terminal"/>
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world" doc="SDF world file"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
-  <arg name="x" default="0.0" doc="spawn x [m]"/>
-  <arg name="y" default="0.0" doc="spawn y [m]"/>
-  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="x" default="" doc="spawn x [m]; empty = the world's spawn pose (its mission file NAME.mission.yaml; rooms.world: 0 0 0)"/>
+  <arg name="y" default="" doc="spawn y [m]; empty = the world's"/>
+  <arg name="yaw" default="" doc="spawn yaw [rad]; empty = the world's"/>
   <arg name="real_time_factor" default="1.0" doc="1 real time, 0 as fast as possible"/>
   <arg name="odometry" default="imu" doc="odometry yaw source: imu or passive"/>
   <arg name="seed" default="0" doc="sensor noise and random-escape seed"/>
@@ -43,6 +43,7 @@
   </include>
   <include file="$(find apf_explorer)/launch/odometry.launch">
     <arg name="odometry" value="$(arg odometry)"/>
+    <arg name="world" value="$(arg world)"/>
     <arg name="calibration_file" value="$(arg calibration_file)"/>
     <arg name="x" value="$(arg x)"/>
     <arg name="y" value="$(arg y)"/>
@@ -50,6 +51,7 @@
   </include>
   <include file="$(find apf_explorer)/launch/navigation.launch">
     <arg name="marker_id" value="$(arg marker_id)"/>
+    <arg name="world" value="$(arg world)"/>
     <arg name="profile" value="$(arg profile)"/>
     <arg name="result_file" value="$(arg result_file)"/>
     <arg name="seed" value="$(arg seed)"/>

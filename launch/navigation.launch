@@ -11,6 +11,8 @@
        doc="parameter profile: default (tuned, config/navigation.yaml) or report (the report's exact gains)"/>
   <arg name="result_file" default="" doc="absolute path of the JSON result written at the end; empty = none"/>
   <arg name="seed" default="0" doc="seed of the random local-minimum escapes"/>
+  <arg name="world" default="$(find apf_explorer)/worlds/rooms.world"
+       doc="the world file: its mission file (NAME.mission.yaml beside it) gives the rooms and the base, unless the node's rooms / base parameters are set (config:=)"/>
   <arg name="navigation_config" default="$(find apf_explorer)/config/navigation.yaml"
        doc="the node's parameter file (replaces config/navigation.yaml; config:= overlays single values)"/>
   <arg name="required" default="true" doc="end the whole launch when the mission ends"/>
@@ -27,6 +29,7 @@
     <param name="profile" type="str" value="$(arg profile)"/>
     <param name="result_file" type="str" value="$(arg result_file)"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="world" type="str" value="$(arg world)"/>
   </node>
   <!-- last, so that its values win over the defaults and the arguments above -->
   <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>

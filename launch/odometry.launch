@@ -7,9 +7,10 @@
        doc="yaw source: imu (yaw from the /imu orientation, as the report) or passive (wheel encoders only)"/>
   <arg name="calibration_file" default=""
        doc="absolute path of a UMBmark calibration YAML (apf_explorer.odometry.umbmark); empty = none"/>
-  <arg name="x" default="0.0" doc="initial x [m] in the odom frame (the spawn pose; report eq. 11)"/>
-  <arg name="y" default="0.0" doc="initial y [m] (report eq. 12)"/>
-  <arg name="yaw" default="0.0" doc="initial yaw [rad] (report eq. 13)"/>
+  <arg name="x" default="" doc="initial x [m] in the odom frame (the spawn pose; report eq. 11); empty = the spawn pose of world's mission file (0 without a world or mission file)"/>
+  <arg name="y" default="" doc="initial y [m] (report eq. 12); empty = the world's"/>
+  <arg name="yaw" default="" doc="initial yaw [rad] (report eq. 13); empty = the world's"/>
+  <arg name="world" default="" doc="the world file whose mission file gives the initial pose when x, y, yaw are empty; empty = none (0 0 0)"/>
   <arg name="use_sim_time" default="true"
        doc="run on simulated time (/clock from the simulator)"/>
 
@@ -32,9 +33,19 @@
     <param name="yaw_source" value="$(arg odometry)"
            unless="$(eval odometry in ('imu', 'passive'))"/>
     <param name="calibration_file" type="str" value="$(arg calibration_file)"/>
-    <param name="initial_x" value="$(arg x)"/>
-    <param name="initial_y" value="$(arg y)"/>
-    <param name="initial_yaw" value="$(arg yaw)"/>
+    <!-- the spawn pose: the arguments, else the world's mission file -->
+    <param if="$(eval x != '')" name="initial_x" value="$(arg x)"/>
+    <param if="$(eval x == '' and world == '')" name="initial_x" value="0.0"/>
+    <param if="$(eval x == '' and world != '')" name="initial_x" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn x $(arg world)"/>
+    <param if="$(eval y != '')" name="initial_y" value="$(arg y)"/>
+    <param if="$(eval y == '' and world == '')" name="initial_y" value="0.0"/>
+    <param if="$(eval y == '' and world != '')" name="initial_y" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn y $(arg world)"/>
+    <param if="$(eval yaw != '')" name="initial_yaw" value="$(arg yaw)"/>
+    <param if="$(eval yaw == '' and world == '')" name="initial_yaw" value="0.0"/>
+    <param if="$(eval yaw == '' and world != '')" name="initial_yaw" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn yaw $(arg world)"/>
   </node>
   <!-- last, so that its values win over the defaults and the arguments above -->
   <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>

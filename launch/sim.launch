@@ -4,9 +4,9 @@
   <arg name="world" default="$(find apf_explorer)/worlds/rooms.world"
        doc="SDF .world file to load (the subset documented in worlds/README.md)"/>
   <arg name="gui" default="false" doc="open PyBullet's window (needs a display)"/>
-  <arg name="x" default="0.0" doc="spawn x [m] in the world frame"/>
-  <arg name="y" default="0.0" doc="spawn y [m] in the world frame"/>
-  <arg name="yaw" default="0.0" doc="spawn yaw [rad]"/>
+  <arg name="x" default="" doc="spawn x [m] in the world frame; empty = the world's spawn pose (its mission file NAME.mission.yaml; 0 without one)"/>
+  <arg name="y" default="" doc="spawn y [m] in the world frame; empty = the world's"/>
+  <arg name="yaw" default="" doc="spawn yaw [rad]; empty = the world's"/>
   <arg name="real_time_factor" default="1.0"
        doc="pacing: 1 real time, 0 as fast as the machine can, 3 three times real time"/>
   <arg name="seed" default="0" doc="sensor noise seed"/>
@@ -41,9 +41,16 @@
     <rosparam command="load" file="$(find apf_explorer)/config/controllers.yaml"/>
     <param name="world" value="$(arg world)"/>
     <param name="gui" value="$(arg gui)"/>
-    <param name="x" value="$(arg x)"/>
-    <param name="y" value="$(arg y)"/>
-    <param name="yaw" value="$(arg yaw)"/>
+    <!-- the spawn pose: the arguments, else the world's mission file -->
+    <param if="$(eval x != '')" name="x" value="$(arg x)"/>
+    <param if="$(eval x == '')" name="x" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn x $(arg world)"/>
+    <param if="$(eval y != '')" name="y" value="$(arg y)"/>
+    <param if="$(eval y == '')" name="y" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn y $(arg world)"/>
+    <param if="$(eval yaw != '')" name="yaw" value="$(arg yaw)"/>
+    <param if="$(eval yaw == '')" name="yaw" type="double"
+           command="python3 -m apf_explorer.worlds.mission --spawn yaw $(arg world)"/>
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
     <param name="seed" value="$(arg seed)"/>
     <rosparam param="lockstep_topics" subst_value="true">$(arg lockstep_topics)</rosparam>

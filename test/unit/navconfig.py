@@ -13,6 +13,7 @@ from apf_explorer.navigation.mission import Mission, MissionConfig, Room
 
 ROOT = os.path.join(os.path.dirname(__file__), '..', '..')
 CONFIG = os.path.join(ROOT, 'config', 'navigation.yaml')
+WORLD = os.path.join(ROOT, 'worlds', 'rooms.world')
 ROOMS = [Room('room1', (7.8, -2.5)), Room('room2', (-7.5, -1.5)), Room('room3', (7.5, 8.0))]
 
 
@@ -27,6 +28,7 @@ def yaml_store(profile='default', **overrides):
                 put(prefix + k + '/', v)
     put('~', raw)
     store['~profile'] = profile
+    store['~world'] = WORLD       # navigation.launch's default: its rooms and base
     store.update({'~' + k: v for k, v in overrides.items()})
     return lambda name, default=None: store.get(name, default)
 

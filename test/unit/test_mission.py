@@ -24,6 +24,7 @@ from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.navigation.mission import (Mission, MissionConfig, Observation,
                                              PolarMemory, Room, Scan, parse_marker_id,
                                              parse_rooms)
+from apf_explorer.errors import UserError
 from apf_explorer.params import ParamError
 
 HERE = os.path.dirname(__file__)
@@ -311,7 +312,7 @@ def test_yaml_defaults_and_report_profile():
 @pytest.mark.parametrize("overrides, name", [
     ({'profile': 'fast'}, '~profile'),
     ({'k_a': -1.0}, '~k_a'),
-    ({'rooms': []}, '~rooms'),
+    ({'world': ''}, '~world'),                            # and no ~rooms: nothing to visit
     ({'rooms': [{'name': 'a', 'goal': [1, 'x']}]}, '~rooms[0].goal'),
     ({'rooms': [{'name': 'a', 'goal': [1, 2], 'door': 3}]}, '~rooms[0]'),
     ({'base': [0]}, '~base'),
@@ -324,6 +325,38 @@ def test_bad_parameters_are_one_line_errors(overrides, name):
     with pytest.raises(ParamError) as err:
         navnode.read_params(yaml_store(**overrides))
     assert name in str(err.value) and '\n' not in str(err.value)
+
+
+def test_the_rooms_and_base_are_the_worlds_unless_set():
+    cfg = navnode.read_params(yaml_store())['mission']          # rooms.world's own
+    assert [(r.name, r.goal, r.max_steps) for r in cfg['rooms']] == [
+        ('room1', (7.8, -2.5), 8), ('room2', (-7.5, -1.5), 8), ('room3', (7.5, 8.0), 8)]
+    assert cfg['base'] == (0.0, 0.0)
+    corridor = os.path.join(ROOT, 'worlds', 'corridor.world')
+    cfg = navnode.read_params(yaml_store(world=corridor))['mission']
+    assert [(r.name, r.goal, r.direction) for r in cfg['rooms']] == [
+        ('south_west', (-2.5, -4.0), (0.0, -1.0)), ('north', (4.75, 3.5), (0.0, 1.0)),
+        ('south_east', (4.75, -3.5), (0.0, -1.0))]
+    assert cfg['base'] == (-6.0, 0.5)
+    # ~rooms (config:= or the YAML) replaces the world's rooms, ~base its base, each alone
+    cfg = navnode.read_params(yaml_store(world=corridor, rooms=[{'name': 'a', 'goal': [1, 2]}]))
+    assert [r.name for r in cfg['mission']['rooms']] == ['a']
+    assert cfg['mission']['base'] == (-6.0, 0.5)
+    cfg = navnode.read_params(yaml_store(world=corridor, base=[1.0, 1.0]))['mission']
+    assert cfg['base'] == (1.0, 1.0) and cfg['rooms'][0].name == 'south_west'
+
+
+def test_a_world_without_a_mission_file_is_one_line(tmp_path):
+    world = tmp_path / 'mine.world'
+    world.write_text(open(WORLD).read())
+    with pytest.raises(UserError) as err:
+        navnode.read_params(yaml_store(world=str(world)))
+    assert str(err.value) == (
+        "%s: the world has no mission file (mine.mission.yaml beside it: its rooms, base "
+        "and spawn pose; README 'Your own world')" % world)
+    (tmp_path / 'mine.mission.yaml').write_text('rooms: [{name: a, arrival: [1, 2]}]\n')
+    with pytest.raises(UserError, match=r"mine\.mission\.yaml: rooms\[0\]: interior missing"):
+        navnode.read_params(yaml_store(world=str(world)))
 
 
 def test_parse_rooms_defaults():

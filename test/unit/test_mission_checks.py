@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from apf_explorer.analysis import mission_checks as C
+from apf_explorer.errors import UserError
 from apf_explorer.worlds import generator
 from bagtools import synthetic_bag
 
@@ -102,14 +103,25 @@ def test_a_bag_without_contacts_says_so(tmp_path):
 
 
 def test_the_base_of_a_world(tmp_path):
-    assert C.world_base(os.path.abspath(WORLD)) == (0.0, 0.0)       # config/navigation.yaml
+    assert C.world_base(os.path.abspath(WORLD)) == (0.0, 0.0)       # rooms.mission.yaml
+    corridor = os.path.join(os.path.dirname(WORLD), 'corridor.world')
+    assert C.world_base(corridor) == (-6.0, 0.5)                     # corridor.mission.yaml
     path = str(tmp_path / 'w.world')
     gen = generator.generate_world(5)
     generator.save(gen, path)
     assert C.world_base(path) == tuple(gen.metadata['base'])
+    # the world's mission file wins over the generator's metadata; a world generated
+    # before worlds had mission files: its metadata
     with open(str(tmp_path / 'w.json'), 'w') as fh:
         json.dump(dict(gen.metadata, base=[1.5, -2.0]), fh)
+    assert C.world_base(path) == tuple(gen.metadata['base'])
+    os.remove(str(tmp_path / 'w.mission.yaml'))
     assert C.world_base(path) == (1.5, -2.0)
+    # neither: the default, else one line naming the missing file
+    os.remove(str(tmp_path / 'w.json'))
+    assert C.world_base(path, default=(2.0, 3.0)) == (2.0, 3.0)
+    with pytest.raises(UserError, match=r"w\.world: the world has no mission file"):
+        C.world_base(path)
 
 
 def test_the_recorder_keeps_the_contacts():

@@ -18,6 +18,7 @@ from apf_explorer import params
 from apf_explorer.worlds import config, geometry2d, placement, scene, sdf_writer
 from apf_explorer.worlds import generator as g
 from apf_explorer.worlds.derived import aruco_markers, footprints_2d
+from apf_explorer.worlds.mission import MissionError, load_mission, mission_path
 from apf_explorer.worlds.model import WorldError
 from apf_explorer.worlds.sdf_reader import load_world
 
@@ -274,18 +275,37 @@ def test_trap_world_geometry(traps, base, cfg):
 
 
 def test_bad_configuration_is_one_line_naming_the_parameter():
-    goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
+    mission = load_mission(mission_path(ROOMS_WORLD))
     with pytest.raises(params.ParamError, match=r"generator\.cylinder_shift=-1.*>= 0"):
-        config.config_from_dict({"cylinder_shift": -1}, goals=goals)
+        config.config_from_dict({"cylinder_shift": -1}, mission=mission)
     with pytest.raises(params.ParamError, match=r"generator\.marker_z.*low <= high"):
-        config.config_from_dict({"marker_z": [0.5, 0.1]}, goals=goals)
+        config.config_from_dict({"marker_z": [0.5, 0.1]}, mission=mission)
     with pytest.raises(params.ParamError, match=r"generator\.trap\.leg_end='room9'"):
-        config.config_from_dict({"trap": {"leg_end": "room9"}}, goals=goals)
-    with pytest.raises(params.ParamError, match=r"generator\.rooms\.room1"):
-        config.config_from_dict({"rooms": {"room1": [1, 0, 0, 1]}}, goals=goals)
-    with pytest.raises(config.GeneratorError, match="room4 .*no arrival point"):
-        config.config_from_dict({"rooms": {"room4": [0, 1, 0, 1]},
-                            "trap": {"leg_end": "room4", "marker_room": "room4"}}, goals=goals)
+        config.config_from_dict({"trap": {"leg_end": "room9"}}, mission=mission)
+    # the rooms are the base world's own now: the old keys are refused, naming why
+    with pytest.raises(params.ParamError, match=r"generator\.rooms: unknown .*mission file"):
+        config.config_from_dict({"rooms": {"room1": [5, 10, -10, 0]}}, mission=mission)
+    with pytest.raises(params.ParamError, match=r"generator\.navigation_config: unknown"):
+        config.config_from_dict({"navigation_config": "config/navigation.yaml"},
+                                mission=mission)
+
+
+def test_the_rooms_are_the_base_worlds_mission(cfg, tmp_path):
+    assert cfg.rooms == {"room1": (5.1, 9.9, -9.9, -0.1),
+                         "room2": (-9.9, -5.10256, -9.9, 0.484538),
+                         "room3": (5.1, 9.9, 0.1, 9.9)}
+    assert cfg.arrivals == {"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}
+    assert cfg.base == (0.0, 0.0) and cfg.spawn == (0.0, 0.0)
+    # a base world without a mission file, or with a polygon room: one line
+    bare = tmp_path / "bare.world"
+    bare.write_text(open(ROOMS_WORLD).read())
+    with pytest.raises(MissionError, match=r"bare\.world: the world has no mission "
+                                                    r"file \(bare\.mission\.yaml"):
+        g.generate_world(0, cfg, base=str(bare))
+    (tmp_path / "bare.mission.yaml").write_text(
+        "rooms: [{name: a, interior: [[5, -10], [10, -10], [10, 0]], arrival: [9, -8]}]\n")
+    with pytest.raises(config.GeneratorError, match=r"room a: the generator needs a box"):
+        g.generate_world(0, cfg, base=str(bare))
 
 
 def test_impossible_requests_are_one_line_errors(cfg):
@@ -315,6 +335,23 @@ def test_example_trap_world_is_up_to_date(cfg, tmp_path):
     g.save(g.trap_world(0, cfg), str(fresh))
     assert open(example).read() == fresh.read_text()
     assert json_load(g.metadata_path(example)) == json_load(str(tmp_path / "trap.json"))
+    assert open(mission_path(example)).read() == (tmp_path / "trap.mission.yaml").read_text()
+
+
+def test_a_generated_world_carries_its_mission(tmp_path):
+    path = str(tmp_path / "g.world")
+    gen = g.generate_world(4)
+    g.save(gen, path)
+    mission = load_mission(mission_path(path))
+    base = load_mission(mission_path(ROOMS_WORLD))
+    assert [r.name for r in mission.rooms] == [r.name for r in base.rooms]
+    for r, b in zip(mission.rooms, base.rooms):
+        assert (r.arrival, r.direction, r.max_steps) == (b.arrival, b.direction, b.max_steps)
+        assert list(r.box) == pytest.approx(gen.metadata["rooms"][r.name]["interior"])
+    assert (mission.base, mission.spawn) == (base.base, base.spawn)
+    # and its markers, wherever they moved, are in the rooms the metadata says
+    assert mission.marker_rooms(load_world(path)) == {
+        m["id"]: m["room"] for m in gen.metadata["markers"]}
 
 
 def json_load(path):
@@ -323,7 +360,7 @@ def json_load(path):
 
 
 def test_marker_rooms_of_a_world(tmp_path):
-    # the original: found by the rooms of config/montecarlo.yaml; the trap world: its
+    # the original: found in the rooms of its mission file; the trap world: its
     # metadata next to it; a generated world: its metadata, with the markers moved
     assert g.marker_rooms(ROOMS_WORLD) == ORIGINAL_ROOMS
     assert g.marker_rooms(TRAP_WORLD) == ORIGINAL_ROOMS
@@ -331,14 +368,17 @@ def test_marker_rooms_of_a_world(tmp_path):
     gen = g.generate_world(3)
     g.save(gen, path)
     assert g.marker_rooms(path) == {m["id"]: m["room"] for m in gen.metadata["markers"]}
-    # the metadata wins over the analysis
+    # the metadata wins over the mission file
     copy = tmp_path / "copy.world"
     copy.write_text(open(ROOMS_WORLD).read())
+    (tmp_path / "copy.mission.yaml").write_text(open(mission_path(ROOMS_WORLD)).read())
     (tmp_path / "copy.json").write_text(json.dumps({"markers": [{"id": 582, "room": "roomX"}]}))
     assert g.marker_rooms(str(copy)) == {582: "roomX"}
     (tmp_path / "copy.json").write_text("{not json")
     assert g.marker_rooms(str(copy)) == ORIGINAL_ROOMS
-    # a world without those rooms and without metadata: unknown
+    # without a mission file and without metadata: unknown
+    (tmp_path / "copy.mission.yaml").unlink()
+    assert g.marker_rooms(str(copy)) is None
     (tmp_path / "bare.world").write_text("""<?xml version="1.0"?>
 <sdf version="1.6"><world name="w"><model name="b"><static>true</static><link name="l">
 <collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision>
@@ -393,13 +433,13 @@ def test_every_trap_variant_is_placed_open_toward_the_robot_with_a_way_round(cfg
 
 
 def test_bad_trap_legs_are_one_line_errors():
-    goals = ({"room1": (7.8, -2.5), "room2": (-7.5, -1.5), "room3": (7.5, 8.0)}, (0.0, 0.0))
+    mission = load_mission(mission_path(ROOMS_WORLD))
     with pytest.raises(params.ParamError, match=r"generator\.trap\.legs\[0\]\.end='attic'"):
         config.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "attic",
-                                               "marker_room": "room1"}]}}, goals=goals)
+                                               "marker_room": "room1"}]}}, mission=mission)
     with pytest.raises(params.ParamError, match=r"generator\.trap\.shapes"):
-        config.config_from_dict({"trap": {"shapes": ["O"]}}, goals=goals)
+        config.config_from_dict({"trap": {"shapes": ["O"]}}, mission=mission)
     with pytest.raises(params.ParamError, match=r"unknown key\(s\) colour"):
         config.config_from_dict({"trap": {"legs": [{"name": "a", "start": [0, 0], "end": "base",
                                                "marker_room": "room1", "colour": 1}]}},
-                           goals=goals)
+                           mission=mission)

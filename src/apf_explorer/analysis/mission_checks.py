@@ -100,24 +100,21 @@ def read_bag_truth(bag_path):
 
 
 def world_base(world_path, default=None):
-    """The mission's base [m] in ``world_path``: the generator's metadata beside a
-    generated world, else ``default``, else config/navigation.yaml's ``base``."""
+    """The mission's base [m] in ``world_path``: its mission file's (NAME.mission.yaml,
+    :mod:`apf_explorer.worlds.mission`), else the generator's metadata beside a world
+    generated before worlds had mission files, else ``default``; a UserError when none
+    tells."""
     from apf_explorer.worlds.generator import metadata_path
+    from apf_explorer.worlds.mission import find_mission, mission_of
+    mission = find_mission(world_path) if world_path else None
+    if mission is not None:
+        return tuple(mission.base)
     meta = read_json(metadata_path(world_path)) if world_path else None
     if isinstance(meta, dict) and _pair(meta.get("base")):
         return tuple(float(v) for v in meta["base"])
     if default is not None:
         return tuple(default)
-    import yaml
-    from apf_explorer.analysis.map_scores import CONFIG_DIR
-    try:
-        with open(os.path.join(CONFIG_DIR, "navigation.yaml")) as fh:
-            base = (yaml.safe_load(fh) or {}).get("base")
-    except (OSError, yaml.YAMLError):
-        base = None
-    if not _pair(base):
-        raise UserError("config/navigation.yaml: base %r: expected [x, y] in metres" % (base,))
-    return tuple(float(v) for v in base)
+    return tuple(mission_of(world_path or "(no world)").base)     # its one-line error
 
 
 def _pair(v):

@@ -9,12 +9,14 @@
     goals: false                     # the report judges bench's goals (exit 1 if missed)
     markers: [582]                   # ids searched in generated and given worlds
     seeds: [0]                       # noise seeds (mission.launch seed:=), default [0]
-    spawns: [[0.0, 0.0, 0.0]]        # x [m], y [m], yaw [rad] (mission.launch x y yaw)
+    spawns: [[0.0, 0.0, 0.0]]        # x [m], y [m], yaw [rad] (mission.launch x y yaw);
+                                     #   [0, 0, 0] (the default) = the world's own spawn
     launch_args: {}                  # more mission.launch arguments for every run
     worlds:
       - generated: {seeds: {start: 0, stop: 5}}   # or a list [3, 17]
       - trap: {seeds: [1, 2], variants: [0, 4]}   # variants: trap_variants indices
-      - file: ../worlds/rooms.world  # relative to this file; markers: [..] may be given
+      - file: ../worlds/rooms.world  # relative to this file; markers: [..] may be given;
+                                     #   its mission file (rooms.mission.yaml) beside it
       - montecarlo: {random: 20, traps: 2, seed: 0}   # bench/montecarlo's plan: world,
                                      #   noise seed and id drawn per run
     parameters:                      # applied with mission.launch config:= (launchconfig)
@@ -275,6 +277,7 @@ def _resolve_path(base_dir, path):
 
 def worlds_of(entries, base_dir, scoring):
     from apf_explorer.worlds.config import load_config, trap_variants
+    from apf_explorer.worlds.mission import mission_of
     out = []
     gen_cfg = None
     for i, entry in enumerate(_list("worlds", entries)):
@@ -314,6 +317,10 @@ def worlds_of(entries, base_dir, scoring):
             path = _resolve_path(base_dir, body)
             if not os.path.isfile(path):
                 raise CampaignError("%s.file: %s: no such file" % (where, path))
+            try:
+                mission_of(path)          # its rooms and base: the navigation's and scoring's
+            except UserError as err:
+                raise CampaignError("%s.file: %s" % (where, err)) from None
             name = os.path.splitext(os.path.basename(path))[0]
             out.append(_World(name, "file", world_file=path, **axes))
         else:

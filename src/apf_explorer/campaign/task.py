@@ -34,6 +34,7 @@ from apf_explorer.bench.runner import run_mission
 from apf_explorer.campaign.spec import Run
 from apf_explorer.campaign.store import DONE, ERROR, MAX_LOST, Store, lost_reason
 from apf_explorer.jsonio import read_json, write_json
+from apf_explorer.worlds.mission import mission_path
 
 SESSION_ENV, RUN_ENV = "APF_CAMPAIGN_SESSION", "APF_CAMPAIGN_RUN"
 SUPERVISOR = "mission_supervisor"       # mission.launch's supervisor node
@@ -172,21 +173,20 @@ def _last_line(path):
 
 
 def prepare_world(run, run_dir, gen_cfg):
-    """(world path, metadata) of the run: generated into ``run_dir``, or the given file
-    with its generator metadata, else the rooms of the scoring configuration found in it
-    and the navigation's base."""
+    """(world path, metadata) of the run: generated into ``run_dir`` (with its mission
+    file, which the navigation reads), or the given file with its generator metadata,
+    else the markers' rooms and the base of its own mission file."""
     from apf_explorer.analysis.mission_checks import world_base
     from apf_explorer.errors import UserError
     from apf_explorer.worlds import generator
     if run.kind == "file":
         meta = read_json(generator.metadata_path(run.world_file))
         if not isinstance(meta, dict) or "markers" not in meta or "base" not in meta:
-            rooms = generator.marker_rooms(run.world_file, gen_cfg)
+            rooms = generator.marker_rooms(run.world_file)
             if rooms is None:
-                raise UserError("%s: cannot score a run in it: no generator metadata and "
-                                "not the rooms of %s" % (run.world_file, gen_cfg.source
-                                                         if hasattr(gen_cfg, "source") else
-                                                         "the scoring configuration"))
+                raise UserError("%s: cannot score a run in it: no mission file (%s) and no "
+                                "generator metadata" % (run.world_file, os.path.basename(
+                                    mission_path(run.world_file))))
             meta = {"kind": "file", "markers": [{"id": i, "room": r} for i, r in rooms.items()],
                     "base": list(world_base(run.world_file))}
         return run.world_file, meta

@@ -87,6 +87,7 @@ from apf_explorer.paramschema import FrameId, Param, Schema
 from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION
 from apf_explorer.simrate import SimRate, request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
+from apf_explorer.worlds.mission import navigation_mission
 from apf_explorer.geometry import quaternion_yaw
 # global fallback on /map (issue 14)
 from nav_msgs.msg import OccupancyGrid
@@ -115,11 +116,6 @@ def profiled(get_param, profile):
         return get_param(name, default) if value is _MISSING else value
     return get
 
-
-#: config/navigation.yaml's rooms (worlds/rooms.world's three)
-ROOMS = [{'name': 'room1', 'goal': [7.8, -2.5], 'direction': [0.0, -1.0], 'max_steps': 8},
-         {'name': 'room2', 'goal': [-7.5, -1.5], 'direction': [0.0, -1.0], 'max_steps': 8},
-         {'name': 'room3', 'goal': [7.5, 8.0], 'direction': [0.0, -1.0], 'max_steps': 8}]
 
 SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
     Param('profile', 'default', str, '', "default, or a profile of ~profiles whose "
@@ -177,8 +173,15 @@ SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
     Param('seed', 0, int, '', 'random escapes (numpy generator seed)', minimum=0),
     Param('result_file', '', str, '',
           "JSON result written at the end; \"\" = none (launch arg)"),
-    Param('rooms', ROOMS, list, '', '', group='mission'),
-    Param('base', [0.0, 0.0], list, 'm', 'start and end of the mission', group='mission'),
+    Param('world', '', str, '',
+          "the world file; its mission file (NAME.mission.yaml beside it) gives the rooms, "
+          "the base and the spawn pose unless ~rooms / ~base are set (launch arg)",
+          in_yaml=False),
+    Param('rooms', [], list, '',
+          "[] = the world's rooms; else {name, goal: [x, y], direction, max_steps} "
+          "each, replacing them", group='mission'),
+    Param('base', [], list, 'm',
+          "start and end of the mission; [] = the world's base", group='mission'),
     Param('k_a', 1.7, float, '',
           "attractive gain (report 1.6); cruise speed ~ k_a / k_d = 0.85 m/s",
           above=0, group='gains'),
@@ -394,8 +397,12 @@ def read_params(get_param):
     gains['max_speed'] = gains.pop('max_setpoint_speed')
     gains['dt'] = 1.0 / p['planner_rate']
     m = groups['mission']
-    m['rooms'] = parse_rooms(m['rooms'], '~rooms')
-    base = m['base']
+    mission = None
+    if not m['rooms'] or not m['base']:
+        mission = navigation_mission(v['world'])
+    m['rooms'] = parse_rooms(m['rooms'] or mission.navigation_rooms(),
+                             '~rooms' if m['rooms'] else mission.path + ': rooms')
+    base = m['base'] or list(mission.base)
     if (len(base) != 2
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in base)):
         raise params.ParamError("parameter ~base=%r: expected [x, y] in metres" % (base,))

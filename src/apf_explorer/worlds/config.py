@@ -1,8 +1,9 @@
 """The world generator's configuration (the ``generator`` section of config/montecarlo.yaml),
 read and checked: :func:`load_config` -> :class:`GeneratorConfig` (rooms, margins, the
-trap's geometry and its variants, :func:`trap_variants`). Arrival points and the base
-come from config/navigation.yaml (:func:`navigation_goals`). :func:`read_yaml` reads a
-YAML mapping with one-line errors (also used by the Monte-Carlo benchmark).
+trap's geometry and its variants, :func:`trap_variants`). The rooms (interiors, arrival
+points), the base and the spawn point come from the base world's own mission file
+(``NAME.mission.yaml`` beside it, :mod:`apf_explorer.worlds.mission`). :func:`read_yaml`
+reads a YAML mapping with one-line errors (also used by the Monte-Carlo benchmark).
 """
 import os
 from dataclasses import dataclass, field, replace
@@ -14,6 +15,13 @@ from apf_explorer.params import ParamError, check_value
 
 PKG_DIR = package_path()
 DEFAULT_CONFIG = os.path.join(PKG_DIR, "config", "montecarlo.yaml")
+
+
+#: the keys of config/montecarlo.yaml's generator section
+SECTION_KEYS = ("base_world", "face_snap", "face_tolerance", "marker_z", "marker_end_margin",
+                "marker_front_depth", "marker_view_depth", "marker_view_margin",
+                "marker_spacing", "cylinder_shift", "robot_radius", "passage_margin",
+                "point_margin", "max_tries", "trap")
 
 
 class GeneratorError(UserError):
@@ -88,13 +96,8 @@ def trap_variants(cfg):
 class GeneratorConfig:
     """The ``generator`` section of config/montecarlo.yaml (units and reasons there)."""
     base_world: str = "worlds/rooms.world"
-    navigation_config: str = "config/navigation.yaml"
-    rooms: Dict[str, Tuple[float, float, float, float]] = field(default_factory=lambda: {
-        "room1": (5.0, 10.0, -10.0, 0.0), "room2": (-10.0, -5.0, -10.0, 0.58),
-        "room3": (5.0, 10.0, 0.0, 10.0)})
     face_snap: float = 0.35
     face_tolerance: float = 0.05
-    spawn: Tuple[float, float] = (0.0, 0.0)
     marker_z: Tuple[float, float] = (0.1, 0.5)
     marker_end_margin: float = 0.05
     marker_front_depth: float = 0.3
@@ -107,9 +110,14 @@ class GeneratorConfig:
     point_margin: float = 0.5
     max_tries: int = 2000
     trap: TrapConfig = TrapConfig()
-    # goals of the navigation (filled from navigation_config by load_config)
+    # from the base world's mission file (filled by config_from_dict): each room's
+    # interior box [x_min, x_max, y_min, y_max] (snapped to the wall faces within
+    # face_snap) and arrival point, the base, the spawn point; the mission itself
+    mission: object = None
+    rooms: Dict[str, Tuple[float, float, float, float]] = field(default_factory=dict)
     arrivals: Dict[str, Tuple[float, float]] = field(default_factory=dict)
     base: Tuple[float, float] = (0.0, 0.0)
+    spawn: Tuple[float, float] = (0.0, 0.0)
 
     @property
     def passage(self):
@@ -149,50 +157,41 @@ def read_yaml(path, what):
     return doc if isinstance(doc, dict) else {}
 
 
-def navigation_goals(path):
-    """(arrival point per room name, base) from the navigation's goals file."""
-    doc = read_yaml(path, "navigation parameters")
-    arrivals = {}
-    for i, room in enumerate(doc.get("rooms") or []):
-        try:
-            arrivals[str(room["name"])] = tuple(float(v) for v in room["goal"][:2])
-        except (KeyError, TypeError, ValueError, IndexError):
-            raise GeneratorError("%s: rooms[%d]: expected {name, goal: [x, y]}"
-                                 % (path, i)) from None
-    if not arrivals:
-        raise GeneratorError("%s: no rooms with arrival points" % path)
-    base = _number_pair("base", doc.get("base", [0.0, 0.0]), ordered=False)
-    return arrivals, base
+def mission_rooms(mission):
+    """{room name: interior box} of a base world's mission; GeneratorError for a room
+    whose interior is not a box (the generator snaps box sides to wall faces)."""
+    rooms = {}
+    for r in mission.rooms:
+        if r.box is None:
+            raise GeneratorError("%s: room %s: the generator needs a box interior [x_min, "
+                                 "x_max, y_min, y_max], not a polygon" % (mission.path, r.name))
+        rooms[r.name] = r.box
+    return rooms
 
 
-def config_from_dict(section, base_dir=PKG_DIR, goals=None):
+def config_from_dict(section, base_dir=PKG_DIR, mission=None):
     """A checked :class:`GeneratorConfig` from the ``generator`` mapping; ParamError
-    (one line naming the parameter) for a bad value. ``goals`` = (arrivals, base) skips
-    reading the navigation file."""
+    (one line naming the parameter) for a bad value. ``mission``: the base world's
+    :class:`~apf_explorer.worlds.mission.WorldMission` (default: read from its file)."""
+    from apf_explorer.worlds.mission import mission_of
     d = dict(section or {})
     default = GeneratorConfig()
     get = d.get
+    extra = sorted(set(d) - set(SECTION_KEYS))
+    if extra:
+        raise ParamError("parameter generator.%s: unknown (the rooms, arrival points, base "
+                         "and spawn come from the base world's mission file; accepted: %s)"
+                         % (extra[0], ", ".join(SECTION_KEYS)))
+    base_world = check_value("generator.base_world", get("base_world", default.base_world), str)
+    if mission is None:
+        mission = mission_of(base_world if os.path.isabs(base_world)
+                             else os.path.join(base_dir, base_world))
 
     def num(key, minimum=None, allow_equal_min=True, kind=float):
         return check_value("generator." + key, get(key, getattr(default, key)), kind,
                            minimum=minimum, allow_equal_min=allow_equal_min)
 
-    rooms_in = get("rooms", default.rooms)
-    if not isinstance(rooms_in, dict) or not rooms_in:
-        raise ParamError("parameter generator.rooms=%r: expected a mapping name: "
-                         "[x_min, x_max, y_min, y_max]" % (rooms_in,))
-    rooms = {}
-    for name, ext in rooms_in.items():
-        key = "generator.rooms.%s" % name
-        ext = check_value(key, ext, list)
-        if len(ext) != 4:
-            raise ParamError("parameter %s=%r: expected [x_min, x_max, y_min, y_max]"
-                             % (key, ext))
-        ext = tuple(check_value(key, v, float) for v in ext)
-        if not (ext[0] < ext[1] and ext[2] < ext[3]):
-            raise ParamError("parameter %s=%r: expected x_min < x_max and y_min < y_max"
-                             % (key, list(ext)))
-        rooms[str(name)] = ext
+    rooms = mission_rooms(mission)
     trap_in = get("trap", {}) or {}
     if not isinstance(trap_in, dict):
         raise ParamError("parameter generator.trap=%r: expected a mapping" % (trap_in,))
@@ -275,14 +274,8 @@ def config_from_dict(section, base_dir=PKG_DIR, goals=None):
         raise ParamError("parameter generator.marker_z=%r: expected heights >= 0"
                          % (list(marker_z),))
     cfg = GeneratorConfig(
-        base_world=check_value("generator.base_world", get("base_world", default.base_world),
-                               str),
-        navigation_config=check_value("generator.navigation_config",
-                                      get("navigation_config", default.navigation_config),
-                                      str),
-        rooms=rooms,
+        base_world=base_world,
         face_snap=num("face_snap", 0.0, False), face_tolerance=num("face_tolerance", 0.0),
-        spawn=_number_pair("generator.spawn", get("spawn", list(default.spawn)), ordered=False),
         marker_z=marker_z,
         marker_end_margin=num("marker_end_margin", 0.0),
         marker_front_depth=num("marker_front_depth", 0.0, False),
@@ -295,23 +288,27 @@ def config_from_dict(section, base_dir=PKG_DIR, goals=None):
         point_margin=num("point_margin", 0.0),
         max_tries=num("max_tries", 1, kind=int),
         trap=trap)
-    if goals is None:
-        nav_path = cfg.navigation_config if os.path.isabs(cfg.navigation_config) \
-            else os.path.join(base_dir, cfg.navigation_config)
-        goals = navigation_goals(nav_path)
-    arrivals, base = goals
-    missing = [name for name in rooms if name not in arrivals]
-    if missing:
-        raise GeneratorError("room %s of generator.rooms has no arrival point in %s (it has %s)"
-                             % (missing[0], cfg.navigation_config, ", ".join(arrivals)))
-    return replace(cfg, arrivals={k: arrivals[k] for k in rooms}, base=tuple(base))
+    return with_mission(cfg, mission)
 
 
-def load_config(path=None):
-    """The checked generator configuration of ``path`` (default config/montecarlo.yaml)."""
+def with_mission(cfg, mission, base_world=None):
+    """``cfg`` with the rooms, arrival points, base and spawn of ``mission`` (and
+    ``base_world`` when given: another base world and its mission)."""
+    return replace(cfg, mission=mission, rooms=mission_rooms(mission),
+                   arrivals={r.name: tuple(r.arrival) for r in mission.rooms},
+                   base=tuple(mission.base), spawn=tuple(mission.spawn[:2]),
+                   base_world=base_world or cfg.base_world)
+
+
+def load_config(path=None, base_world=None):
+    """The checked generator configuration of ``path`` (default config/montecarlo.yaml);
+    ``base_world``: a world file in place of its ``generator.base_world``."""
     path = path or DEFAULT_CONFIG
     doc = read_yaml(path, "configuration")
+    section = dict(doc.get("generator") or {})
+    if base_world:
+        section["base_world"] = os.path.abspath(base_world)
     try:
-        return config_from_dict(doc.get("generator"))
+        return config_from_dict(section)
     except ParamError as err:
         raise GeneratorError("%s: %s" % (path, err)) from None

@@ -21,15 +21,16 @@ its mouth toward the robot coming along the leg, where the APF planner (report e
 17-35) meets a local minimum (eq. 35) that the escape manoeuvre of section 6.1.6 has
 to get out of.
 
-Placement is :mod:`.placement`, plane geometry :mod:`.geometry2d`. Rooms come from
-``config/montecarlo.yaml`` (:mod:`.config`): approximate extents (original-world.md),
-each side snapped to the wall faces of the SDF that face into the room; arrival points
-and the base come from ``config/navigation.yaml`` (the navigation's only map knowledge).
+Placement is :mod:`.placement`, plane geometry :mod:`.geometry2d`. The rooms, their
+arrival points, the base and the spawn point come from the base world's mission file
+(:mod:`.mission`, ``worlds/rooms.mission.yaml``; the navigation's only map knowledge),
+each interior side snapped to the wall faces of the SDF that face into the room.
 
 The world is written as SDF 1.6 that :func:`apf_explorer.worlds.sdf_reader.load_world`
-reads (:func:`.sdf_writer.world_to_sdf` writes any world of the reader's subset), with a
-JSON file of metadata next to it (marker ids and rooms for scoring, what moved, the
-trap's geometry).
+reads (:func:`.sdf_writer.world_to_sdf` writes any world of the reader's subset), with
+its own mission file (``NAME.mission.yaml``: the base world's rooms, their snapped
+interiors) and a JSON file of metadata next to it (marker ids and rooms for scoring,
+what moved, the trap's geometry).
 Same seed and configuration, same bytes.
 
 Command line::
@@ -46,11 +47,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from apf_explorer.errors import UserError, run_main
+from apf_explorer.errors import run_main
 from apf_explorer.jsonio import read_json, write_json
-from apf_explorer.worlds.config import GeneratorError, PKG_DIR, load_config, trap_variants
+from apf_explorer.worlds.config import (GeneratorError, PKG_DIR, load_config, trap_variants,
+                                       with_mission)
 from apf_explorer.worlds.derived import aruco_markers
 from apf_explorer.worlds.geometry2d import pose_from_matrix
+from apf_explorer.worlds.mission import find_mission, mission_of, mission_path, write_mission
 from apf_explorer.worlds.model import (Link, Model, Shape, World, ZERO_POSE, pose_matrix,
                                        rotation_rpy)
 from apf_explorer.worlds.placement import (TRAP_MODELS, move_cylinders, place_markers,
@@ -62,9 +65,11 @@ from apf_explorer.worlds.sdf_writer import world_to_sdf
 
 @dataclass
 class GeneratedWorld:
-    """A generated :class:`~apf_explorer.worlds.model.World` and its JSON ``metadata``."""
+    """A generated :class:`~apf_explorer.worlds.model.World`, its JSON ``metadata`` and
+    its :class:`~apf_explorer.worlds.mission.WorldMission` (:func:`world_mission`)."""
     world: World
     metadata: dict
+    mission: object = None
 
 
 def _moved_model(model, pose):
@@ -92,8 +97,13 @@ def _box_model(name, centre, size, yaw, rgba):
 
 
 def _base(cfg, base):
-    path = base or cfg.path(cfg.base_world)
-    return load_world(path), path
+    """(world, path, cfg) of the base world: ``base`` (with its own mission file) or the
+    configuration's."""
+    if base and os.path.abspath(base) != os.path.abspath(cfg.path(cfg.base_world)):
+        world = load_world(base)
+        return world, base, with_mission(cfg, mission_of(base), os.path.abspath(base))
+    path = cfg.path(cfg.base_world)
+    return load_world(path), path, cfg
 
 
 def _common_metadata(kind, seed, scene, cfg, base_path):
@@ -115,7 +125,7 @@ def _marker_metadata(marker_id, room, position, normal, wall, original):
 def generate_world(seed, cfg=None, base=None):
     """Markers moved on their rooms' walls, cylinders moved a little: a GeneratedWorld."""
     cfg = cfg or load_config()
-    world, base_path = _base(cfg, base)
+    world, base_path, cfg = _base(cfg, base)
     scene = analyse(world, cfg)
     rng = np.random.default_rng(int(seed))
     cylinders = move_cylinders(scene, cfg, rng)
@@ -146,7 +156,7 @@ def generate_world(seed, cfg=None, base=None):
                           "shift": round(float(np.linalg.norm(c.centre - old.centre)), 4)}
                          for c, old in zip(cylinders, scene.cylinders)]
     meta["trap"] = None
-    return GeneratedWorld(new, meta)
+    return GeneratedWorld(new, meta, world_mission(meta, cfg))
 
 
 def trap_world(seed, cfg=None, base=None, variant=None):
@@ -159,7 +169,7 @@ def trap_world(seed, cfg=None, base=None, variant=None):
         if not variants:
             raise GeneratorError("generator.trap.legs: none configured")
         variant = variants[variant % len(variants)]
-    world, base_path = _base(cfg, base)
+    world, base_path, cfg = _base(cfg, base)
     scene = analyse(world, cfg)
     clash = [m.name for m in world.models if m.name in TRAP_MODELS]
     if clash:
@@ -181,7 +191,19 @@ def trap_world(seed, cfg=None, base=None, variant=None):
     if variant is not None:
         meta["trap"].update(variant=variant.name, leg=variant.leg.name,
                             placement=variant.placement)
-    return GeneratedWorld(new, meta)
+    return GeneratedWorld(new, meta, world_mission(meta, cfg))
+
+
+def world_mission(meta, cfg):
+    """The generated world's :class:`~apf_explorer.worlds.mission.WorldMission`: the base
+    world's, each room's interior the one snapped to the SDF's faces (``meta['rooms']``)."""
+    from dataclasses import replace as dc_replace
+    rooms = []
+    for r in cfg.mission.rooms:
+        x0, x1, y0, y1 = (float(v) for v in meta["rooms"][r.name]["interior"])
+        rooms.append(dc_replace(r, box=(x0, x1, y0, y1),
+                                interior=((x0, y0), (x1, y0), (x1, y1), (x0, y1))))
+    return dc_replace(cfg.mission, rooms=tuple(rooms), path="")
 
 
 def metadata_path(world_path):
@@ -191,8 +213,9 @@ def metadata_path(world_path):
 
 
 def save(generated, path):
-    """Write the world to ``path`` and its metadata next to it; returns the world as
-    :func:`apf_explorer.worlds.sdf_reader.load_world` reads it back (a check that it loads)."""
+    """Write the world to ``path``, its mission file and its metadata next to it; returns
+    the world as :func:`apf_explorer.worlds.sdf_reader.load_world` reads it back (a check
+    that it loads)."""
     meta = dict(generated.metadata, world=os.path.basename(path))
     how = "%s(%d)" % ("trap_world" if meta["kind"] == "trap" else "generate_world",
                       meta["seed"])            # (no double hyphen inside an XML comment)
@@ -206,26 +229,29 @@ def save(generated, path):
         with open(path, "w") as fh:
             fh.write(world_to_sdf(generated.world, comment))
         write_json(metadata_path(path), meta)
+        write_mission(mission_path(path), generated.mission,
+                      "The mission of %s: the rooms, base and spawn pose of %s\n(its "
+                      "interiors snapped to the wall faces), written by "
+                      "apf_explorer.worlds.generator." % (os.path.basename(path),
+                                                           meta["base_world"]))
     except OSError as err:
         raise GeneratorError("%s: cannot write (%s)" % (path, err.strerror or err)) from None
     return load_world(path)
 
 
-def marker_rooms(world_path, cfg=None):
+def marker_rooms(world_path):
     """{marker id: room name} of the world at ``world_path``: from the metadata
-    :func:`save` wrote next to it when there is one, else the rooms of the configuration
-    (``cfg``, default config/montecarlo.yaml) found in the world by :func:`analyse`; None
-    when neither tells (no metadata, and the world does not have those rooms)."""
+    :func:`save` wrote next to it when there is one, else the markers of the SDF inside
+    the interiors of the world's mission file; None when neither tells (no metadata and
+    no mission file). MissionError for a mission file that is wrong."""
     meta = read_json(metadata_path(world_path))
     if isinstance(meta, dict) and isinstance(meta.get("markers"), list):
         try:
             return {int(m["id"]): str(m["room"]) for m in meta["markers"]}
         except (KeyError, TypeError, ValueError):
             pass
-    try:
-        return dict(analyse(load_world(world_path), cfg or load_config()).marker_room)
-    except UserError:
-        return None
+    mission = find_mission(world_path)
+    return None if mission is None else mission.marker_rooms(load_world(world_path))
 
 
 def load_metadata(world_path):
@@ -282,10 +308,11 @@ def main(argv=None):
                         "(leg, placement, shape; --list-variants) instead of the default U")
     parser.add_argument("--list-variants", action="store_true",
                         help="print the trap variants and exit")
-    parser.add_argument("--base", help="base world (default: generator.base_world)")
+    parser.add_argument("--base", help="base world, with its mission file beside it "
+                        "(default: generator.base_world)")
     parser.add_argument("--config", help="configuration (default config/montecarlo.yaml)")
     args = parser.parse_args(argv)
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.base)
     if args.list_variants:
         for i, v in enumerate(trap_variants(cfg)):
             print("%2d  %s (search marker of %s)" % (i, v.name, v.leg.marker_room))
@@ -300,7 +327,7 @@ def main(argv=None):
     print(summary(loaded))
     for line in describe(gen.metadata):
         print("  " + line)
-    print("wrote %s and %s" % (args.out, metadata_path(args.out)))
+    print("wrote %s, %s and %s" % (args.out, mission_path(args.out), metadata_path(args.out)))
     return 0
 
 
