@@ -53,8 +53,9 @@ def wheel_logs(ros_env):
 
 
 def run_node(env, name, marker_id):
-    """Run the node executable directly with config/navigation.yaml loaded."""
-    rospy.set_param(NODE, yaml.safe_load(open(CONFIG)))
+    """Run the node executable directly with config/navigation.yaml loaded and the world
+    navigation.launch gives it (its mission file: the rooms and the base)."""
+    rospy.set_param(NODE, dict(yaml.safe_load(open(CONFIG)), world=WORLD))
     if marker_id is None:
         if rospy.has_param(NODE + '/marker_id'):
             rospy.delete_param(NODE + '/marker_id')

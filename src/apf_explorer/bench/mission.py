@@ -9,8 +9,8 @@ bag analysis (:mod:`.report`) runs: :func:`apf_explorer.bench.runner.run_mission
 The lockstep topics reported are the simulator's ``lockstep_topics`` parameter as the
 launch set it. What each id should end with comes from the world
 (:func:`apf_explorer.worlds.generator.marker_rooms`: the generator's metadata beside a
-generated world, else the rooms of config/montecarlo.yaml found in it); when the
-world's rooms cannot be told, the outcome is not judged. Issue 5's time goal and the
+generated world, else the rooms of the world's own mission file); when the world's
+rooms cannot be told, the outcome is not judged. Issue 5's time goal and the
 report's 316 s are about the original world only. From each run folder:
 
 - ``result.json`` (navigation node + supervisor): outcome, room, simulated and wall

@@ -109,7 +109,7 @@ def _room(name, approx, arrival, faces, cfg):
             found.setdefault(side, []).append(f)
         if not coords:
             raise GeneratorError("room %s: no wall face facing into it within %g m of its %s "
-                                 "side (%s = %g in generator.rooms)"
+                                 "side (%s = %g in the base world's mission file)"
                                  % (name, cfg.face_snap, side, "xy"[axis], approx[index]))
         interior[index] = max(coords) if inward[axis] > 0 else min(coords)
     faces_in = [f for side in found.values() for f in side]
