@@ -1,20 +1,25 @@
 # ArUco marker publisher (apf_explorer.vision.node.ArucoMarkerPublisher), loaded into its
 # private namespace by launch/aruco.launch. Technical report chapter 5. The same defaults
-# are in apf_explorer.vision.detector.DETECTOR_PARAMS (a unit test checks they agree).
+# are in the node's SCHEMA and apf_explorer.vision.detector.DETECTOR_PARAMS (a unit test
+# checks they agree, and that each comment opens with the declaration's [unit] and doc).
 
 # -- markers -------------------------------------------------------------------------------
-dictionary: DICT_ARUCO_ORIGINAL  # OpenCV predefined dictionary (the original's ArUco one)
+dictionary: DICT_ARUCO_ORIGINAL  # OpenCV predefined dictionary (any name of cv2.aruco's
+                                 # DICT_*): the original's ArUco one
 marker_size: 0.09          # [m] printed side, black border included (the original's aruco.launch)
-image_is_rectified: true   # true: intrinsics from camera_info P, no distortion (aruco_ros default)
+image_is_rectified: true   # true: intrinsics from camera_info P, no distortion (else K and D);
+                           # aruco_ros's default
 
 # -- frames ------------------------------------------------------------------------------
 camera_frame: ""           # frame of the poses; "" = the image's header.frame_id
-reference_frame: ""        # "" = poses in the camera frame; else transformed with tf2
+reference_frame: ""        # "" = poses in the camera frame; else transformed with tf2 (a frame
+                           # whose transform is not available gets no ~markers message)
 transform_timeout: 0.1     # [s] simulated; wait this long for the tf at the image stamp
 
 # -- output ------------------------------------------------------------------------------
 marker_lifetime: 0.5       # [s] lifetime of the ~markers rviz markers (0 = forever)
-warn_period: 5.0           # [s] throttle period of repeated warnings
+warn_period: 5.0           # [s] throttle period of repeated warnings (wall-clock while waiting
+                           # for camera_info, simulated otherwise)
 stats_period: 60.0         # [s] simulated; period of the latency / CPU log line (0 = at exit only)
 opencv_threads: 1          # [-] threads of OpenCV's parallel loops (cv2.setNumThreads; 0 = one
                            # per core): one detection pass has little to split, and waking a
@@ -28,15 +33,16 @@ opencv_threads: 1          # [-] threads of OpenCV's parallel loops (cv2.setNumT
 # polygon accuracy, Otsu deviation and corner distance made no difference there.
 # The detector's cost is one adaptive threshold + contour search per window size, so
 # the fewest windows that keep the range are used.
-corner_refinement: SUBPIX            # tuned (OpenCV: NONE): NONE | SUBPIX | CONTOUR | APRILTAG;
-                                     # ids are the same, SUBPIX halves the distance error
+corner_refinement: SUBPIX            # corner refinement method (NONE | SUBPIX | CONTOUR |
+                                     # APRILTAG); tuned (OpenCV: NONE): ids are the same, SUBPIX halves the distance error
                                      # (<= 4.3 % up to 3.5 m against 8 % unrefined)
 corner_refinement_win_size: 5        # [px] half window of the sub-pixel search (OpenCV
                                      # shrinks it to 0.3 cell for small markers)
-corner_refinement_max_iterations: 30 # [-]
+corner_refinement_max_iterations: 30 # [-] iterations of the sub-pixel search at most
 corner_refinement_min_accuracy: 0.1  # [px] stop when a corner moves less than this
 adaptive_thresh_win_size_min: 3      # [px] smallest adaptive-threshold window (made odd)
-adaptive_thresh_win_size_max: 3      # tuned (OpenCV: 23) [px] largest window: one pass
+adaptive_thresh_win_size_max: 3      # [px] largest adaptive-threshold window; tuned
+                                     # (OpenCV: 23): one pass
                                      # (window 3) reads the same ranges at every angle as
                                      # the three passes 3, 13, 23 did, with no false
                                      # detection (bench/aruco_range), and costs one
@@ -45,8 +51,8 @@ adaptive_thresh_win_size_max: 3      # tuned (OpenCV: 23) [px] largest window: o
                                      # so a marker's outline is found at any size
 adaptive_thresh_win_size_step: 10    # [px] step between windows (min, min + step, .. max)
 adaptive_thresh_constant: 7.0        # [grey levels] subtracted from the local mean
-min_marker_perimeter_rate: 0.08      # tuned (OpenCV: 0.03) [-] x the larger image side:
-                                     # candidates under 51 px of perimeter (12.8 px side,
+min_marker_perimeter_rate: 0.08      # [-] x the larger image side: smallest perimeter
+                                     # kept; tuned (OpenCV: 0.03): candidates under 51 px of perimeter (12.8 px side,
                                      # 1.8 px per cell; 0.09 m beyond ~3.9 m) are dropped.
                                      # With 0.03, markers of 36-42 px perimeter beyond 4.5 m
                                      # were misread as other ids (581, 518, 325, 326 for 582):
@@ -56,8 +62,8 @@ polygonal_approx_accuracy_rate: 0.03 # [-] x the perimeter: polygon fitting tole
 min_corner_distance_rate: 0.05       # [-] x the perimeter: closest two corners may be
 min_distance_to_border: 3            # [px] candidates closer to the image edge are dropped
 min_otsu_std_dev: 5.0                # [grey levels] below: the cells are taken as uniform
-perspective_remove_pixel_per_cell: 8 # tuned (OpenCV: 4) [px] per cell in the rectified
-                                     # marker image: finer sampling of foreshortened
+perspective_remove_pixel_per_cell: 8 # [px] per cell in the rectified marker image;
+                                     # tuned (OpenCV: 4): finer sampling of foreshortened
                                      # markers, 30 deg off axis read from 3.0 m instead of 2.25
 perspective_remove_ignored_margin_per_cell: 0.13  # [-] of a cell ignored at its margin
 max_erroneous_bits_in_border_rate: 0.35  # [-] of the border bits that may be white

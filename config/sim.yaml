@@ -22,14 +22,15 @@ command_timeout: 0.5       # [s sim] a wheel whose last finite command (its whee
 gui: false                 # PyBullet window (needs a display)
 seed: 0                    # noise seed (lidar, imu)
 robot_xacro: ""            # robot description xacro; "" = urdf/robot.urdf.xacro (the nominal
-                           # geometry; the true one: the wheel_* parameters below)
+                           # geometry; the true one: the true_wheel_* parameters below)
 world_frame: map           # frame of /sim/world_markers and ground truth (world == map at start)
-base_frame: robot_footprint
+base_frame: robot_footprint  # child frame of the ground truth
 
 # Lockstep (sim/lockstep.py): hold simulated time while one of these topics' header
 # stamps lags by more than the slack, so starved nodes never miss ticks. Empty: free
 # running, as Gazebo. mission.launch sets /odom and the navigation's setpoints.
-lockstep_topics: []
+lockstep_topics: []        # hold simulated time while one of these topics' header stamps
+                           # lags by more than the slack; empty: free running
 lockstep_slack: 0.02       # [s sim] how far the simulator may run ahead of each topic
 lockstep_timeout: 2.0      # [s wall] a topic silent this long is ignored until it returns
 startup_timeout: 20.0      # [s wall] with lockstep topics, time starts once their publishers
@@ -40,9 +41,9 @@ lockstep_rate: 100.0       # [Hz sim] the rate asked of those topics' publishers
                            # stamp per 10 ms is plenty for a 20 ms slack
 
 # Spawn pose (launch args x y yaw); the base of the mission is the origin.
-x: 0.0                     # [m]
-y: 0.0                     # [m]
-yaw: 0.0                   # [rad]
+x: 0.0                     # [m] spawn x in the world frame (launch arg)
+y: 0.0                     # [m] spawn y (launch arg)
+yaw: 0.0                   # [rad] spawn heading (launch arg)
 
 # Publication rates in simulated time
 encoder_rate: 200.0        # [Hz] /diff_wheels/vel (the odometry samples at 200 Hz)
@@ -54,37 +55,40 @@ camera_rate: 10.0          # [Hz] /camera/* (rendered only while someone subscri
 contacts_rate: 10.0        # [Hz] /sim/contacts
 
 # Hokuyo lidar (original: 720 rays over -1.57..1.57, 0.10..30 m, noise sd 0.01)
-lidar_samples: 720
-lidar_angle_min: -1.57     # [rad]
-lidar_angle_max: 1.57      # [rad]
-lidar_range_min: 0.10      # [m]
-lidar_range_max: 30.0      # [m]
-lidar_noise_sd: 0.01       # [m] Gaussian
+lidar_samples: 720         # beams per scan
+lidar_angle_min: -1.57     # [rad] first beam
+lidar_angle_max: 1.57      # [rad] last beam
+lidar_range_min: 0.10      # [m] shortest reading
+lidar_range_max: 30.0      # [m] longest reading
+lidar_noise_sd: 0.01       # [m] Gaussian range noise
 lidar_backend: analytic    # analytic: numpy planar ray casting, exact for worlds of upright
-                           # boxes/cylinders (~10x faster; the sim falls back to pybullet for
-                           # any other world) | pybullet: rayTestBatch on the physics world
+                           # boxes/cylinders | pybullet: rayTestBatch on the physics world.
+                           # analytic is ~10x faster; the sim falls back to pybullet for any
+                           # other world
 
 # IMU noise (off by default; the fault-injection tests switch it on)
-imu_gyro_noise_sd: 0.0     # [rad/s]
-imu_accel_noise_sd: 0.0    # [m/s^2]
+imu_gyro_noise_sd: 0.0     # [rad/s] white noise on the angular velocity
+imu_accel_noise_sd: 0.0    # [m/s^2] white noise on the acceleration
 imu_yaw_noise_sd: 0.0      # [rad] white noise on the reported yaw
 imu_yaw_drift_rate: 0.0    # [rad/s] constant drift of the reported yaw
 
 # RGB-D camera (original: 640 x 480, horizontal FOV 1.047 rad, clip 0.1..20)
-camera_width: 640          # [px]
-camera_height: 480         # [px]
-camera_hfov: 1.047         # [rad]
-camera_near: 0.1           # [m]
-camera_far: 20.0           # [m]
-camera_renderer: raycast   # raycast: numpy, one planar ray per image column (sim/raycam.py,
-                           # 6-7.5 ms CPU a frame here, the same image as PyBullet's but for cylinders;
-                           # the sim falls back to pybullet, with a log line, for a world
-                           # of other shapes) | pybullet: TinyRenderer (124-133 ms CPU a frame, loaded)
-texture_filter: nearest    # raycast's texture sampling: trilinear (mip-mapped bilinear, the
-                           # level from a pixel's texel footprint [texels per px], as OpenGL's
-                           # GL_LINEAR_MIPMAP_LINEAR; wall tiles bilinear on the nearest level)
-                           # | nearest (TinyRenderer's nearest texel: the pybullet renderer's
-                           # image; markers read further than with a filtering renderer).
+camera_width: 640          # [px] image width
+camera_height: 480         # [px] image height
+camera_hfov: 1.047         # [rad] horizontal field of view
+camera_near: 0.1           # [m] near clipping distance
+camera_far: 20.0           # [m] far clipping distance
+camera_renderer: raycast   # raycast: numpy, one planar ray per image column (sim/raycam.py)
+                           # | pybullet: TinyRenderer. raycast: the same image as PyBullet's
+                           # but for cylinders, 6-7.5 ms CPU a frame here (TinyRenderer
+                           # 124-133 ms, loaded); the sim falls back to pybullet, with a log
+                           # line, for a world of other shapes
+texture_filter: nearest    # raycast's texture sampling: trilinear (mip-mapped bilinear) |
+                           # nearest (TinyRenderer's nearest texel). trilinear: the level
+                           # from a pixel's texel footprint [texels per px], as OpenGL's
+                           # GL_LINEAR_MIPMAP_LINEAR, wall tiles bilinear on the nearest
+                           # level; nearest: the pybullet renderer's image, markers read
+                           # further than with a filtering renderer.
                            # Extra CPU per frame: bench/camera_cost. nearest by default:
                            # with trilinear the trap mission of test_trap_fallback never read
                            # 582 in room 1 (its 60 degree range 1.75 -> 0.75 m); the
@@ -98,9 +102,11 @@ camera_latency: 0.005      # [s sim] with camera_process: a frame is published e
 # True robot geometry, to reproduce systematic odometry errors on purpose (report ch. 4,
 # UMBmark). 0 = nominal (the URDF's: separation 0.4 m, radii 0.1 m). The odometry keeps
 # using the nominal values of config/odometry.yaml.
-true_wheel_separation: 0.0 # [m]
-true_left_wheel_radius: 0.0  # [m]
-true_right_wheel_radius: 0.0 # [m]
+true_wheel_separation: 0.0 # [m] true wheelbase; 0 = nominal
+true_left_wheel_radius: 0.0  # [m] true left wheel radius; 0 = nominal
+true_right_wheel_radius: 0.0 # [m] true right wheel radius; 0 = nominal
 wheel_friction: 1.0        # lateral friction coefficient of the driven wheels
-caster_stiffness: 20000.0  # [N/m] soft caster contacts: the weight stays on the driven
-caster_damping: 500.0      # [N s/m]  wheels (rigid casters took 90 % of it: wheels slipped)
+# Soft caster contacts: the weight stays on the driven wheels (rigid casters took 90 % of
+# it: the wheels slipped)
+caster_stiffness: 20000.0  # [N/m] soft caster contacts' stiffness
+caster_damping: 500.0      # [N s/m] soft caster contacts' damping

@@ -5,10 +5,13 @@
 # mission has started (simulated time runs and the navigation has published a status)
 # are checked; one that dies later ends the mission aborted, naming it (failed_node).
 # The navigation node is watched on its own (its result is the mission's).
-watch_nodes: [/sim, /odometry, /aruco_marker_publisher, /slam_gmapping,
-              /robot_state_publisher, /path_publisher]
-node_check_period: 1.0   # [s wall] how often (two small XML-RPC calls per node: lookupNode
-                         # at the master, getPid at the node)
+watch_nodes:              # the nodes watched once the mission has started (global names);
+                          # one that dies ends the mission aborted
+  [/sim, /odometry, /aruco_marker_publisher, /slam_gmapping, /robot_state_publisher,
+   /path_publisher]
+node_check_period: 1.0   # [s wall] how often the watched nodes are checked (two small
+                         # XML-RPC calls per node: lookupNode at the master, getPid at the
+                         # node)
 
 # progress and start-up
 progress_period: 0.5     # [s wall] the terminal's progress line is refreshed this often

@@ -35,9 +35,14 @@ class FrameId(str):
     spaces."""
 
 
+class OptionalFrameId(str):
+    """The kind of a frame id parameter that may be empty ('' = a frame found otherwise):
+    no leading '/', no spaces."""
+
+
 #: kind -> the name the docs give it
 KIND_NAMES = {float: 'float', int: 'int', bool: 'bool', str: 'str', list: 'list',
-              FrameId: 'frame id', None: 'any'}
+              FrameId: 'frame id', OptionalFrameId: 'frame id or ""', None: 'any'}
 
 
 @dataclasses.dataclass
@@ -46,7 +51,8 @@ class Param:
 
     name: without '~' ('wheel_pid/p' for a key of a dict parameter); default: the value
     without the YAML (and the YAML's value: a test checks they agree); kind: float, int,
-    bool, str, list, :class:`FrameId` or None (any value: the node checks it); unit: as
+    bool, str, list, :class:`FrameId`, :class:`OptionalFrameId` or None (any value: the
+    node checks it); unit: as
     the YAML's comment writes it in brackets ('' = none); doc: one sentence. Bounds:
     minimum / maximum (inclusive), above (exclusive lower bound), choices. in_yaml: False
     for a parameter no config file sets (a launch ``<param>`` or the code's default
@@ -84,6 +90,12 @@ class Param:
             if not value or value.startswith('/') or value.strip() != value or ' ' in value:
                 raise ParamError("parameter %s=%r: expected a tf2 frame id (not empty, no "
                                  "leading '/', no spaces)" % (name, value))
+            return value
+        if self.kind is OptionalFrameId:
+            value = check_value(name, value, str)
+            if value.startswith('/') or value.strip() != value or ' ' in value:
+                raise ParamError("parameter %s=%r: expected a tf2 frame id (no leading '/', "
+                                 "no spaces) or ''" % (name, value))
             return value
         if self.above is not None:
             return check_value(name, value, self.kind, self.above, self.maximum,

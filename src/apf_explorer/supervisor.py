@@ -48,6 +48,7 @@ import time
 from apf_explorer import terminal
 from apf_explorer.jsonio import read_json, write_json
 from apf_explorer.package import package_path
+from apf_explorer.paramschema import Param, Schema
 
 PKG_DIR = package_path()
 NAV_NODE = "/mobile_navigation_node"
@@ -142,44 +143,78 @@ class NodeWatch:
         return None
 
 
+SCHEMA = Schema('mission_supervisor', 'config/supervisor.yaml', [
+    Param('run_dir', '', str, '', "the run folder; \"\" = runs/<date-time>/ in the package "
+          "(or ~/.ros/apf_explorer/runs/ where it is not writable) (launch arg)",
+          in_yaml=False),
+    Param('record', False, bool, '', "record a bag with rosbag record (launch arg)",
+          in_yaml=False),
+    Param('record_images', False, bool, '', "also record config/record.yaml's images "
+          "(launch arg)", in_yaml=False),
+    Param('record_tf', False, bool, '', "also record config/record.yaml's tf (launch arg)",
+          in_yaml=False),
+    Param('record_clock_topic', '', str, '', "the recorder's receive times at this clock's "
+          "resolution; \"\" = /clock"),
+    Param('record_full_rate', False, bool, '', "record every message of the high-rate "
+          "topics, not at record.yaml's rates (launch arg)", in_yaml=False),
+    Param('odom_rate', 10.0, float, 'Hz sim', "/odom as asked of the odometry for the "
+          "distance driven", minimum=0.0),
+    Param('record_config', '', str, '', "the topics to record; \"\" = the package's "
+          "config/record.yaml (set by the launch file)", in_yaml=False),
+    Param('analyze', True, bool, '', "analyse the recorded bag at the end (report.md and "
+          "figures)"),
+    Param('bag', '', str, '', "the bag's path; \"\" = mission.bag in the run folder (launch "
+          "arg)", in_yaml=False),
+    Param('save_map', True, bool, '', "save the map with map_saver at the end (launch arg "
+          "mapping)", in_yaml=False),
+    Param('progress_period', 0.5, float, 's wall', "the terminal's progress line is "
+          "refreshed this often", above=0),
+    Param('startup_timeout', 120.0, float, 's wall', "the mission must have started "
+          "(simulated time running, a navigation status) within this long, else it ends "
+          "aborted", above=0),
+    Param('watch_nodes', list(DEFAULT_WATCH_NODES), list, '', "the nodes watched once the "
+          "mission has started (global names); one that dies ends the mission aborted"),
+    Param('node_check_period', 1.0, float, 's wall', "how often the watched nodes are "
+          "checked", above=0),
+], doc="The mission's run folder, recorder, progress line, node watch and result "
+       "(`apf_explorer.supervisor`).")
+
+
+@SCHEMA.document
 class Supervisor:
-    """See the module docstring. Params: ~run_dir (''), ~record (false), ~bag ('' = run
-    folder/mission.bag),
-    ~record_images (false), ~record_tf (false), ~record_config (config/record.yaml), ~analyze (true),
-    ~save_map (true), ~progress_period [s wall] (0.5), ~startup_timeout [s wall] (120),
-    ~watch_nodes (DEFAULT_WATCH_NODES), ~node_check_period [s wall] (1.0)."""
+    """See the module docstring."""
 
     def __init__(self):
         import rospy
         from std_msgs.msg import Float64, String, UInt32
         from apf_explorer import params as P
         self.rospy = rospy
-        get = rospy.get_param
+        cfg = SCHEMA.read(rospy.get_param)
         self.run_dir = os.path.abspath(os.path.expanduser(
-            P.checked(get, "~run_dir", "", str).strip() or default_run_dir()))
-        self.record = P.checked(get, "~record", False, bool)
-        self.record_images = P.checked(get, "~record_images", False, bool)
-        self.record_tf = P.checked(get, "~record_tf", False, bool)
+            cfg.run_dir.strip() or default_run_dir()))
+        self.record = cfg.record
+        self.record_images = cfg.record_images
+        self.record_tf = cfg.record_tf
         # the recorder's receive times are simulated time at its clock's resolution:
         # /clock (100 Hz) unless this names another clock topic
-        self.record_clock = P.checked(get, "~record_clock_topic", "", str).strip()
+        self.record_clock = cfg.record_clock_topic.strip()
         # the recorder takes the high-rate topics at record.yaml's ``rates`` (their
         # publishers thin its connections, apf_explorer.simrate); true: every message
-        self.record_full_rate = P.checked(get, "~record_full_rate", False, bool)
+        self.record_full_rate = cfg.record_full_rate
         # /odom for the distance driven, asked of the odometry at this rate (0: all)
-        self.odom_rate = P.checked(get, "~odom_rate", 10.0, float, minimum=0.0)
-        self.record_config = P.checked(get, "~record_config",
-                                       os.path.join(PKG_DIR, "config", "record.yaml"), str)
-        self.analyze = P.checked(get, "~analyze", True, bool)
-        self.bag_path = P.checked(get, "~bag", "", str).strip()
-        self.save_map = P.checked(get, "~save_map", True, bool)
-        self.progress_period = P.positive(get, "~progress_period", 0.5)
-        self.startup_timeout = P.positive(get, "~startup_timeout", 120.0)
-        watch = P.checked(get, "~watch_nodes", list(DEFAULT_WATCH_NODES), list)
+        self.odom_rate = cfg.odom_rate
+        self.record_config = (cfg.record_config.strip()
+                              or os.path.join(PKG_DIR, "config", "record.yaml"))
+        self.analyze = cfg.analyze
+        self.bag_path = cfg.bag.strip()
+        self.save_map = cfg.save_map
+        self.progress_period = cfg.progress_period
+        self.startup_timeout = cfg.startup_timeout
+        watch = cfg.watch_nodes
         if not all(isinstance(n, str) and n.startswith("/") for n in watch):
             raise P.ParamError("parameter ~watch_nodes=%r: expected a list of global node "
                                "names (e.g. /odometry)" % (watch,))
-        self.node_check_period = P.positive(get, "~node_check_period", 1.0)
+        self.node_check_period = cfg.node_check_period
         self.nodes = NodeWatch([n for n in watch if n != NAV_NODE], self._node_alive)
         topics = (checked_record_topics(self.record_config, self.record_images, self.record_tf)
                   if self.record else [])

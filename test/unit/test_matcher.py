@@ -289,7 +289,7 @@ def test_bad_parameters_give_one_line_naming_them(values, culprit):
 
 
 def test_max_ranges_default_to_the_scan():
-    p = node.read_params(getter({}))
+    p = node.read_params(getter({"maxRange": 0.0, "maxUrange": 0.0}))
     mapper = node.build_mapper(p, 5.6)
     assert mapper.max_range == pytest.approx(5.59) and mapper.max_urange == pytest.approx(5.59)
     assert node.build_mapper(dict(p, scan_matching=False), 5.6).matcher is None

@@ -23,7 +23,7 @@ SCHEMAS = paramschema.schemas()
 BY_NODE = {s.node: s for s in SCHEMAS}
 LAUNCHED = read_launch(os.path.join(ROOT, "launch", "mission.launch"), ROOT)
 #: a key of a config file with its comment: ``key: value   # [unit] doc``
-KEY = re.compile(r"^(\s*)([A-Za-z_]\w*):([^#]*)(?:#\s*(?:\[([^\]]*)\])?)?")
+KEY = re.compile(r"^(\s*)([A-Za-z_]\w*):([^#]*)(?:#\s*(?:\[([^\]]*)\])?(.*))?")
 
 
 def flat(params, sections=()):
@@ -37,22 +37,31 @@ def flat(params, sections=()):
     return out
 
 
-def yaml_units(path):
-    """{key ('dict/key' for nested keys): the unit in brackets of its comment, or ''}."""
-    units, stack = {}, []
+def yaml_comments(path):
+    """{key ('dict/key' for nested keys): (the unit in brackets opening its comment, or '',
+    the comment's text after it)}. A comment goes on over the comment-only lines that
+    follow the key's line indented (a comment line at column 0 stands on its own)."""
+    comments, stack, last = {}, [], None
     with open(path) as fh:
         for line in fh:
+            stripped = line.strip()
+            if stripped.startswith("#") and last is not None and line[0].isspace():
+                unit, text = comments[last]
+                comments[last] = (unit, (text + " " + stripped[1:].strip()).strip())
+                continue
+            last = None
             match = KEY.match(line)
             if not match:
                 continue
-            indent, key, value, unit = match.groups()
+            indent, key, value, unit, text = match.groups()
             while stack and stack[-1][0] >= len(indent):
                 stack.pop()
             name = "/".join([k for _, k in stack] + [key])
-            units[name] = unit or ""
+            comments[name] = (unit or "", (text or "").strip())
+            last = name
             if not value.strip():
                 stack.append((len(indent), key))
-    return units
+    return comments
 
 
 def test_every_node_with_parameters_has_a_schema():
@@ -81,10 +90,29 @@ def test_the_config_files_hold_the_schema_s_defaults_and_nothing_else(schema):
 @pytest.mark.parametrize("schema", SCHEMAS, ids=lambda s: s.node)
 def test_the_config_files_write_the_schema_s_units(schema):
     for config in schema.config:
-        units = yaml_units(os.path.join(ROOT, config))
-        differ = {k: (schema[k].unit, u) for k, u in units.items()
+        comments = yaml_comments(os.path.join(ROOT, config))
+        differ = {k: (schema[k].unit, u) for k, (u, _) in comments.items()
                   if k in schema.names and schema[k].unit != u}
         assert not differ, "%s (schema unit, [unit] of the comment): %s" % (config, differ)
+
+
+@pytest.mark.parametrize("schema", SCHEMAS, ids=lambda s: s.node)
+def test_the_config_files_comments_open_with_the_schema_s_doc(schema):
+    """A key's comment is ``# [unit] doc`` and then, if need be, why the value is what it
+    is: the doc the docs/parameters.md table shows is written once, in the schema."""
+    def words(text):
+        return " ".join(text.split())
+    for config in schema.config:
+        comments = yaml_comments(os.path.join(ROOT, config))
+        differ = {}
+        for key, (_, text) in comments.items():
+            if key not in schema.names:
+                continue
+            doc, text = words(schema[key].doc), words(text)
+            if not (text == doc or text.startswith(doc) and text[len(doc)] in " ;:,.("):
+                differ[key] = (doc, text)
+        assert not differ, "%s (schema doc, comment): %s" % (config, "\n".join(
+            "%s:\n  %s\n  %s" % (k, d, t) for k, (d, t) in sorted(differ.items())))
 
 
 @pytest.mark.parametrize("schema", SCHEMAS, ids=lambda s: s.node)

@@ -53,6 +53,7 @@ from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer import rawmsg
 from apf_explorer.mapping.matcher import Mapper, ScanMatcher
 from apf_explorer.geometry import quaternion_yaw
+from apf_explorer.paramschema import FrameId, Param, Schema
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 
 PROG = 'slam_gmapping'
@@ -61,38 +62,85 @@ TF_CACHE_TIME = 30.0        # [s] history of every dynamic tf edge (the tf2 buff
 
 
 
+#: the initial extent's bounds [m]
+_EXTENT = dict(minimum=-1e4, maximum=1e4)
+
+SCHEMA = Schema('slam_gmapping', 'config/mapping.yaml', [
+    Param('base_frame', 'robot_footprint', FrameId, '',
+          "the robot's base frame (the odometry's child frame)"),
+    Param('odom_frame', 'odom', FrameId, '', "the odometry frame"),
+    Param('map_frame', 'map', FrameId, '', "the frame the map is in; tf map -> odom is ours"),
+    Param('transform_publish_period', 0.05, float, 's', "tf map -> odom period, stamped one "
+          "period ahead (0 = off)", minimum=0.0),
+    Param('map_update_interval', 2.0, float, 's sim', "between /map publications", above=0),
+    Param('tf_timeout', 0.5, float, 's sim', "wait for tf odom -> base at a scan's stamp",
+          minimum=0.0),
+    Param('tf_rate', 40.0, float, 'Hz sim', "/tf as this node asks the odometry for it "
+          "(apf_explorer.simrate.request_rates; 0 = all 200 Hz)", minimum=0.0),
+    Param('warn_period', 5.0, float, 's', "throttle of repeated warnings", above=0),
+    Param('min_valid_fraction', 0.5, float, '-', "a scan with fewer non-NaN ranges than "
+          "this is missing data", minimum=0.0, maximum=1.0),
+    Param('delta', 0.05, float, 'm', "cell size", minimum=0.005, maximum=1.0),
+    Param('xmin', -12.0, float, 'm', "initial extent in the map frame: lowest x", **_EXTENT),
+    Param('ymin', -12.0, float, 'm', "initial extent: lowest y", **_EXTENT),
+    Param('xmax', 12.0, float, 'm', "initial extent: highest x", **_EXTENT),
+    Param('ymax', 12.0, float, 'm', "initial extent: highest y", **_EXTENT),
+    Param('max_map_size', 100.0, float, 'm', "the map never grows wider or taller than "
+          "this", above=0),
+    Param('occ_thresh', 0.25, float, '-', "a cell with hits / (hits + misses) above this is "
+          "occupied", minimum=0.0, maximum=0.99),
+    Param('maxRange', 0.0, float, 'm', "readings above it count as \"no return\"; 0 = first "
+          "scan's range_max - 0.01 (gmapping's default)", minimum=0.0),
+    Param('maxUrange', 20.0, float, 'm', "beams are used up to here: longer ones clear cells "
+          "up to it and mark nothing; 0 = maxRange", minimum=0.0),
+    Param('linearUpdate', 1.0, float, 'm', "travelled since the last processed scan",
+          minimum=0.0),
+    Param('angularUpdate', 0.5, float, 'rad', "turned since the last processed scan",
+          minimum=0.0),
+    Param('temporalUpdate', -1.0, float, 's', "time since the last processed scan; "
+          "negative = off (gmapping)"),
+    Param('particles', 1, int, '-', "one scan-matched hypothesis; no particle filter (only 1 "
+          "accepted)", choices=(1,)),
+    Param('scan_matching', True, bool, '', "false = map from odometry alone"),
+    Param('sigma', 0.05, float, 'm', "end-point error of the score exp(-d^2 / (2 sigma^2))",
+          above=0),
+    Param('lstep', 0.05, float, 'm', "first translation step of the hill climbing", above=0),
+    Param('astep', 0.05, float, 'rad', "first rotation step", above=0),
+    Param('iterations', 5, int, '-', "step halvings before the climb stops", minimum=0,
+          maximum=20),
+    Param('coarse_levels', 1, int, '-', "coarser climbs first, sigma and steps doubled per "
+          "level", minimum=0, maximum=5),
+    Param('search_linear', 0.2, float, 'm', "half width of the correlative search around "
+          "the prediction before the climb (0 = climb from the prediction, as gmapping)",
+          minimum=0.0, maximum=2.0),
+    Param('search_angular', 0.1, float, 'rad', "half width of the search in heading",
+          minimum=0.0, maximum=1.0),
+    Param('lskip', 1, int, '-', "use every (lskip + 1)-th beam in the matcher", minimum=0),
+    Param('minimumScore', 0.3, float, '-', "mean per-beam score (0 .. 1) below which the "
+          "match is refused and the odometry pose used", minimum=0.0, maximum=1.0),
+    Param('max_correction_linear', 0.5, float, 'm', "a match this far from the odometry "
+          "prediction is refused", above=0),
+    Param('max_correction_angular', 0.6, float, 'rad', "same for the heading", above=0),
+], doc="Occupancy grid and map -> odom from scans and odometry, slam_gmapping's interface, "
+       "report chapter 7 (`apf_explorer.mapping.node`).")
+
+
 def read_params(get_param):
-    """Read and check every private parameter with ``get_param(name, default)``.
+    """Read and check every private parameter (:data:`SCHEMA`) with
+    ``get_param(name, default)``.
 
     Returns a dict keyed by the names without '~'; raises ParamError (one line naming
     the parameter and what is accepted). Needs no ROS master with a plain function.
     """
-    p = {}
-    for name, default in (('base_frame', 'robot_footprint'), ('odom_frame', 'odom'),
-                          ('map_frame', 'map')):
-        p[name] = params.frame_id(get_param, '~' + name, default)
+    p = SCHEMA.read(get_param)
     if len({p['base_frame'], p['odom_frame'], p['map_frame']}) != 3:
         raise params.ParamError("parameters ~base_frame, ~odom_frame, ~map_frame (%r, %r, %r): "
                                 "expected three different frames"
                                 % (p['base_frame'], p['odom_frame'], p['map_frame']))
-    p['transform_publish_period'] = params.checked(get_param, '~transform_publish_period',
-                                                   0.05, minimum=0.0)
-    p['map_update_interval'] = params.positive(get_param, '~map_update_interval', 2.0)
-    p['tf_timeout'] = params.checked(get_param, '~tf_timeout', 0.5, minimum=0.0)
-    p['tf_rate'] = params.checked(get_param, '~tf_rate', 40.0, minimum=0.0)
-    p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
-    # issue 15: a scan with fewer non-NaN ranges than this is missing data (inputcheck)
-    p['min_valid_fraction'] = params.checked(get_param, '~min_valid_fraction', 0.5,
-                                             minimum=0.0, maximum=1.0)
-    # map geometry
-    p['delta'] = params.checked(get_param, '~delta', 0.05, minimum=0.005, maximum=1.0)
-    for name, default in (('xmin', -12.0), ('ymin', -12.0), ('xmax', 12.0), ('ymax', 12.0)):
-        p[name] = params.checked(get_param, '~' + name, default, minimum=-1e4, maximum=1e4)
     if not (p['xmax'] > p['xmin'] and p['ymax'] > p['ymin']):
         raise params.ParamError("parameters ~xmin/~xmax/~ymin/~ymax (%g, %g, %g, %g): expected "
                                 "xmax > xmin and ymax > ymin"
                                 % (p['xmin'], p['xmax'], p['ymin'], p['ymax']))
-    p['max_map_size'] = params.positive(get_param, '~max_map_size', 100.0)
     if max(p['xmax'] - p['xmin'], p['ymax'] - p['ymin']) > p['max_map_size']:
         raise params.ParamError("parameter ~max_map_size=%g: expected at least the initial "
                                 "extent (%g x %g m)" % (p['max_map_size'], p['xmax'] - p['xmin'],
@@ -101,36 +149,6 @@ def read_params(get_param):
         raise params.ParamError("parameters ~max_map_size=%g, ~delta=%g: expected at most "
                                 "4e7 cells (max_map_size / delta <= 6324)"
                                 % (p['max_map_size'], p['delta']))
-    p['occ_thresh'] = params.checked(get_param, '~occ_thresh', 0.25, minimum=0.0, maximum=0.99)
-    # ranges (0 = from the first scan, as slam_gmapping)
-    p['maxRange'] = params.checked(get_param, '~maxRange', 0.0, minimum=0.0)
-    p['maxUrange'] = params.checked(get_param, '~maxUrange', 0.0, minimum=0.0)
-    # update policy
-    p['linearUpdate'] = params.checked(get_param, '~linearUpdate', 1.0, minimum=0.0)
-    p['angularUpdate'] = params.checked(get_param, '~angularUpdate', 0.5, minimum=0.0)
-    p['temporalUpdate'] = params.checked(get_param, '~temporalUpdate', -1.0)
-    particles = get_param('~particles', 1)
-    if isinstance(particles, bool) or not isinstance(particles, int) or particles != 1:
-        raise params.ParamError("parameter ~particles=%r: expected 1 (this node keeps a single "
-                                "scan-matched hypothesis, no particle filter)" % (particles,))
-    p['particles'] = 1
-    # scan matcher
-    p['scan_matching'] = params.checked(get_param, '~scan_matching', True, bool)
-    p['sigma'] = params.positive(get_param, '~sigma', 0.05)
-    p['lstep'] = params.positive(get_param, '~lstep', 0.05)
-    p['astep'] = params.positive(get_param, '~astep', 0.05)
-    p['iterations'] = params.checked(get_param, '~iterations', 5, int, minimum=0, maximum=20)
-    p['coarse_levels'] = params.checked(get_param, '~coarse_levels', 1, int, minimum=0,
-                                        maximum=5)
-    p['search_linear'] = params.checked(get_param, '~search_linear', 0.2, minimum=0.0,
-                                        maximum=2.0)
-    p['search_angular'] = params.checked(get_param, '~search_angular', 0.1, minimum=0.0,
-                                         maximum=1.0)
-    p['lskip'] = params.checked(get_param, '~lskip', 0, int, minimum=0)
-    p['minimumScore'] = params.checked(get_param, '~minimumScore', 0.3, minimum=0.0,
-                                       maximum=1.0)
-    p['max_correction_linear'] = params.positive(get_param, '~max_correction_linear', 0.5)
-    p['max_correction_angular'] = params.positive(get_param, '~max_correction_angular', 0.6)
     return p
 
 
@@ -209,29 +227,10 @@ def laser_geometry(transform, angle_min, angle_increment, count):
     return np.array(translation[:2], dtype=np.float64), dirs
 
 
+@SCHEMA.document
 class SlamGmapping(object):
-    """slam_gmapping's interface over a single-hypothesis scan-matching mapper.
-
-    Private parameters (defaults; the same list, with units and reasons, in
-    config/mapping.yaml):
-
-    - frames ``~base_frame`` robot_footprint, ``~odom_frame`` odom, ``~map_frame`` map;
-    - ``~transform_publish_period`` [s] 0.05 (0 = no tf), ``~map_update_interval`` [s]
-      2.0, ``~tf_timeout`` [s] 0.5 (wait for the odometry tf at a scan's stamp),
-      ``~warn_period`` [s] 5.0;
-    - map: ``~delta`` [m] 0.05, ``~xmin`` ``~ymin`` ``~xmax`` ``~ymax`` [m] -12/-12/12/12
-      (initial extent; the map grows as gmapping's), ``~max_map_size`` [m] 100,
-      ``~occ_thresh`` 0.25;
-    - ``~maxRange`` [m] 0 (= first scan's range_max - 0.01), ``~maxUrange`` [m] 0
-      (= maxRange); beam rules in grid.py;
-    - updates: ``~linearUpdate`` [m] 1.0, ``~angularUpdate`` [rad] 0.5 (gmapping's),
-      ``~temporalUpdate`` [s] -1 (off); ``~particles`` 1 (only 1 is accepted);
-    - matcher: ``~scan_matching`` true, ``~sigma`` [m] 0.05, ``~lstep`` [m] 0.05,
-      ``~astep`` [rad] 0.05, ``~iterations`` 5, ``~coarse_levels`` 1, ``~lskip`` 0,
-      ``~search_linear`` [m] 0.2, ``~search_angular`` [rad] 0.1,
-      ``~minimumScore`` 0.3, ``~max_correction_linear`` [m] 0.5,
-      ``~max_correction_angular`` [rad] 0.6.
-    """
+    """slam_gmapping's interface over a single-hypothesis scan-matching mapper (the
+    beam rules in grid.py, the matcher in matcher.py)."""
 
     def __init__(self, get_param=None):
         cfg = read_params(get_param or rospy.get_param)

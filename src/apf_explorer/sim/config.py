@@ -1,45 +1,89 @@
 """Configuration of the simulation engine (no PyBullet import, so a node can check its
-parameters before PyBullet prints its banner)."""
+parameters before PyBullet prints its banner).
+
+The engine's parameters are declared once, in :data:`ENGINE_PARAMS` (the simulator
+node's ``~params``, config/sim.yaml and config/controllers.yaml; the node's SCHEMA
+includes them); :class:`SimConfig`, what the engine takes, is made from them: one field
+per parameter with its default (field names in :data:`FIELDS` where they differ).
+"""
 import dataclasses
+import math
+
+from apf_explorer.paramschema import Param
+
+ENGINE_PARAMS = (
+    Param('physics_dt', 0.001, float, 's', "physics step", minimum=1e-4, maximum=0.01),
+    Param('seed', 0, int, '', "noise seed (lidar, imu)", minimum=0),
+    Param('x', 0.0, float, 'm', "spawn x in the world frame (launch arg)"),
+    Param('y', 0.0, float, 'm', "spawn y (launch arg)"),
+    Param('yaw', 0.0, float, 'rad', "spawn heading (launch arg)"),
+    Param('lidar_samples', 720, int, '', "beams per scan", minimum=2),
+    Param('lidar_angle_min', -1.57, float, 'rad', "first beam", minimum=-math.pi),
+    Param('lidar_angle_max', 1.57, float, 'rad', "last beam", maximum=math.pi),
+    Param('lidar_range_min', 0.10, float, 'm', "shortest reading", minimum=0.0),
+    Param('lidar_range_max', 30.0, float, 'm', "longest reading", above=0),
+    Param('lidar_noise_sd', 0.01, float, 'm', "Gaussian range noise", minimum=0.0),
+    Param('lidar_backend', 'analytic', str, '', "analytic: numpy planar ray casting, exact "
+          "for worlds of upright boxes/cylinders | pybullet: rayTestBatch on the physics "
+          "world", choices=('analytic', 'pybullet')),
+    Param('imu_gyro_noise_sd', 0.0, float, 'rad/s', "white noise on the angular velocity",
+          minimum=0.0),
+    Param('imu_accel_noise_sd', 0.0, float, 'm/s^2', "white noise on the acceleration",
+          minimum=0.0),
+    Param('imu_yaw_noise_sd', 0.0, float, 'rad', "white noise on the reported yaw",
+          minimum=0.0),
+    Param('imu_yaw_drift_rate', 0.0, float, 'rad/s', "constant drift of the reported yaw"),
+    Param('camera_width', 640, int, 'px', "image width", minimum=1),
+    Param('camera_height', 480, int, 'px', "image height", minimum=1),
+    Param('camera_hfov', 1.047, float, 'rad', "horizontal field of view", minimum=0.01,
+          maximum=3.0),
+    Param('camera_near', 0.1, float, 'm', "near clipping distance", above=0),
+    Param('camera_far', 20.0, float, 'm', "far clipping distance", above=0),
+    Param('camera_renderer', 'raycast', str, '', "raycast: numpy, one planar ray per image "
+          "column (sim/raycam.py) | pybullet: TinyRenderer", choices=('raycast', 'pybullet')),
+    Param('texture_filter', 'nearest', str, '', "raycast's texture sampling: trilinear "
+          "(mip-mapped bilinear) | nearest (TinyRenderer's nearest texel)",
+          choices=('nearest', 'trilinear')),
+    Param('wheel_friction', 1.0, float, '', "lateral friction coefficient of the driven "
+          "wheels", above=0),
+    Param('caster_stiffness', 2e4, float, 'N/m', "soft caster contacts' stiffness",
+          minimum=0.0),
+    Param('caster_damping', 500.0, float, 'N s/m', "soft caster contacts' damping",
+          minimum=0.0),
+    # the wheel velocity PIDs (config/controllers.yaml)
+    Param('wheel_pid/p', 100.0, float, 'N m / (rad/s)', "proportional gain", minimum=0.0),
+    Param('wheel_pid/i', 0.01, float, 'N m / rad', "integral gain", minimum=0.0),
+    Param('wheel_pid/d', 10.0, float, 'N m s / (rad/s)', "derivative gain", minimum=0.0),
+    Param('wheel_pid/i_clamp', 1.0, float, 'N m', "bound on the integral term",
+          minimum=0.0),
+    Param('wheel_pid/torque_limit', 3.0, float, 'N m', "motor torque limit per wheel",
+          above=0),
+    Param('wheel_pid/effective_inertia', 0.0, float, 'kg m^2', "inertia seen by a wheel; "
+          "0 = wheel + half the robot's mass at the radius", minimum=0.0),
+)
+
+#: parameter -> SimConfig field, where they differ
+FIELDS = {'x': 'spawn_x', 'y': 'spawn_y', 'yaw': 'spawn_yaw', 'wheel_pid/p': 'pid_p',
+          'wheel_pid/i': 'pid_i', 'wheel_pid/d': 'pid_d'}
 
 
-@dataclasses.dataclass
-class SimConfig:
-    """Everything the engine needs; the node fills it from ~params (config/sim.yaml)."""
-    physics_dt: float = 0.001          # [s] physics step
-    spawn_x: float = 0.0               # [m]
-    spawn_y: float = 0.0               # [m]
-    spawn_yaw: float = 0.0             # [rad]
-    seed: int = 0                      # noise seed
-    wheel_friction: float = 1.0        # lateral friction of the driven wheels
-    caster_stiffness: float = 2e4      # [N/m] soft caster contact (weight stays on the wheels)
-    caster_damping: float = 500.0      # [N s/m]
-    # wheel PID (config/controllers.yaml)
-    pid_p: float = 100.0
-    pid_i: float = 0.01
-    pid_d: float = 10.0
-    torque_limit: float = 3.0          # [N m]
-    i_clamp: float = 1.0               # [N m]
-    effective_inertia: float = 0.0     # [kg m^2] J per wheel; 0 = from the URDF masses
-    # lidar
-    lidar_samples: int = 720
-    lidar_angle_min: float = -1.57     # [rad]
-    lidar_angle_max: float = 1.57      # [rad]
-    lidar_range_min: float = 0.10      # [m]
-    lidar_range_max: float = 30.0      # [m]
-    lidar_noise_sd: float = 0.01       # [m]
-    lidar_backend: str = "analytic"    # analytic (planar, upright worlds) | pybullet
-    # imu
-    imu_gyro_noise_sd: float = 0.0     # [rad/s]
-    imu_accel_noise_sd: float = 0.0    # [m/s^2]
-    imu_yaw_noise_sd: float = 0.0      # [rad]
-    imu_yaw_drift_rate: float = 0.0    # [rad/s]
-    # camera
-    camera_width: int = 640
-    camera_height: int = 480
-    camera_hfov: float = 1.047         # [rad]
-    camera_near: float = 0.1           # [m]
-    camera_far: float = 20.0           # [m]
-    camera_renderer: str = "raycast"   # raycast (sim/raycam.py; PyBullet for other worlds) | pybullet
-    texture_filter: str = "nearest"  # raycast's texture sampling: trilinear | nearest (raycam)
-    contact_check_period: int = 10     # [steps] between contact checks
+def field_name(param_name):
+    """The SimConfig field of engine parameter ``param_name``."""
+    return FIELDS.get(param_name, param_name.split('/')[-1])
+
+
+SimConfig = dataclasses.make_dataclass(
+    'SimConfig',
+    [(field_name(p.name), p.kind, p.default) for p in ENGINE_PARAMS]
+    + [('contact_check_period', int, 10)],    # [steps] between contact checks
+    namespace={'__doc__': "Everything the engine needs, one field per parameter of "
+                          "ENGINE_PARAMS with its default (the node fills it from its "
+                          "~params), and contact_check_period [steps] between contact "
+                          "checks.",
+               '__module__': __name__})
+
+
+def sim_config(values, **extra):
+    """A :class:`SimConfig` of the engine parameters' ``values`` ({parameter: value}, e.g.
+    the node's ``SCHEMA.read(...).group('engine')``) and ``extra`` fields."""
+    return SimConfig(**{field_name(k): v for k, v in values.items()}, **extra)

@@ -25,10 +25,10 @@ Fault injection (off unless apf_explorer.faults' fault_injector runs): subscribe
   faults/schedule (std_msgs/String, latched JSON) and applies its scan_loss, lidar_noise,
   imu_drift and wheel_slip windows in simulated time (sim/faults.py).
 
-Parameters (private, defaults in config/sim.yaml and config/controllers.yaml): see
-SimNode.PARAMS below; each is checked at start and a bad one is a one-line error.
+Parameters (private, values in config/sim.yaml and config/controllers.yaml): the list
+in SimNode's docstring, generated from SCHEMA; each is checked at start and a bad one is
+a one-line error.
 """
-import math
 import os
 import struct
 import threading
@@ -50,7 +50,8 @@ from apf_explorer.package import package_path
 from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.cmd_vel import GeometryError, twist_problem, wheel_geometry
 from apf_explorer.sim.command import CommandTimeout
-from apf_explorer.sim.config import SimConfig
+from apf_explorer.paramschema import FrameId, Param, Schema
+from apf_explorer.sim.config import ENGINE_PARAMS, sim_config
 from apf_explorer.sim.lockstep import Lockstep, header_stamp
 from apf_explorer.sim.placement import PlacementError, planar_pose
 from apf_explorer.sim.sensors import quat_to_matrix
@@ -82,81 +83,95 @@ class Periodic:
         self.next = 0.0
 
 
-def _rate(get, name, default):
-    return P.positive(get, name, default)
+#: the publication rates [Hz sim]: parameter -> (default, what is published at it)
+RATES = {
+    'clock_rate': (100.0, "/clock publication: the rate of the loops that wake on it"),
+    'coarse_clock_rate': (20.0, "sim/coarse_clock: the same time for the nodes that need "
+                                "no more"),
+    'fine_clock_rate': (200.0, "sim/fine_clock: the same for the 200 Hz odometry"),
+    'encoder_rate': (200.0, "/diff_wheels/vel"),
+    'joint_states_rate': (50.0, "/joint_states"),
+    'ground_truth_rate': (100.0, "/ground_truth/odom"),
+    'imu_rate': (150.0, "/imu"),
+    'scan_rate': (40.0, "/scan"),
+    'camera_rate': (10.0, "/camera/* (rendered only while someone subscribes)"),
+    'contacts_rate': (10.0, "/sim/contacts"),
+}
+_CLOCK_RATES = ('clock_rate', 'coarse_clock_rate', 'fine_clock_rate')
+#: the true geometry's parameters -> the xacro argument each sets (when > 0)
+TRUE_GEOMETRY = {'true_wheel_separation': 'wheel_separation',
+                 'true_left_wheel_radius': 'left_wheel_radius',
+                 'true_right_wheel_radius': 'right_wheel_radius'}
+
+SCHEMA = Schema('sim', ('config/sim.yaml', 'config/controllers.yaml'), [
+    Param('world', '', str, '', "SDF .world file to load; \"\" = worlds/rooms.world "
+          "(launch arg)", in_yaml=False),
+    Param('robot_xacro', '', str, '', "robot description xacro; \"\" = "
+          "urdf/robot.urdf.xacro"),
+    Param('gui', False, bool, '', "PyBullet window (needs a display)"),
+    Param('real_time_factor', 1.0, float, '', "pacing: 1 real time, 0 as fast as possible, "
+          "2 twice as fast", minimum=0.0),
+    Param('world_frame', 'map', FrameId, '', "frame of /sim/world_markers and ground "
+          "truth"),
+    Param('base_frame', 'robot_footprint', FrameId, '', "child frame of the ground truth"),
+    Param('synchronous_publishing', True, bool, '', "send clock, sensors and ground truth "
+          "from the simulator's loop (rospy queue_size None) instead of one hand-over "
+          "thread per subscriber"),
+    Param('command_timeout', 0.5, float, 's sim', "a wheel whose last finite command (its "
+          "wheel topic or cmd_vel, whichever came last) is older than this is set to 0",
+          minimum=0.0),
+    Param('lockstep_topics', [], list, '', "hold simulated time while one of these topics' "
+          "header stamps lags by more than the slack; empty: free running"),
+    Param('lockstep_slack', 0.02, float, 's sim', "how far the simulator may run ahead of "
+          "each topic", above=0),
+    Param('lockstep_timeout', 2.0, float, 's wall', "a topic silent this long is ignored "
+          "until it returns", above=0),
+    Param('startup_timeout', 20.0, float, 's wall', "with lockstep topics, time starts "
+          "once their publishers are connected to the simulator and every subscriber of "
+          "its topics is connected, or after this long (0: at once)", minimum=0.0),
+    Param('lockstep_rate', 100.0, float, 'Hz sim', "the rate asked of those topics' "
+          "publishers", minimum=0.0),
+] + [Param(name, default, float, 'Hz sim' if name in _CLOCK_RATES else 'Hz', doc, above=0)
+     for name, (default, doc) in RATES.items()] + [
+    Param('camera_process', False, bool, '', "true: render in a second process (the other "
+          "core) while the simulation runs on; false: in the simulator's loop at the tick"),
+    Param('camera_latency', 0.005, float, 's sim', "with camera_process: a frame is "
+          "published exactly this long after its stamp", minimum=0.0),
+    Param('true_wheel_separation', 0.0, float, 'm', "true wheelbase; 0 = nominal",
+          minimum=0.0, maximum=1.0),
+    Param('true_left_wheel_radius', 0.0, float, 'm', "true left wheel radius; 0 = nominal",
+          minimum=0.0, maximum=1.0),
+    Param('true_right_wheel_radius', 0.0, float, 'm', "true right wheel radius; 0 = "
+          "nominal", minimum=0.0, maximum=1.0),
+] + [p.grouped('engine') for p in ENGINE_PARAMS],
+    doc="The simulator, standing in for Gazebo and its plugins (`apf_explorer.sim.node`); "
+        "the engine's parameters are `apf_explorer.sim.config.ENGINE_PARAMS`.")
 
 
+@SCHEMA.document
 class SimNode:
     """The simulator node; see the module docstring for its interface."""
 
     def __init__(self):
-        get = rospy.get_param
         pkg_dir = package_path()
-        self.world_path = P.checked(get, "~world", os.path.join(pkg_dir, "worlds", "rooms.world"), str)
-        self.xacro_path = (P.checked(get, "~robot_xacro", "", str)
-                           or os.path.join(pkg_dir, "urdf", "robot.urdf.xacro"))
-        self.gui = P.checked(get, "~gui", False, bool)
-        self.rtf_target = P.checked(get, "~real_time_factor", 1.0, float, minimum=0.0)
-        self.world_frame = P.frame_id(get, "~world_frame", "map")
-        self.base_frame = P.frame_id(get, "~base_frame", "robot_footprint")
-        pid = "~wheel_pid/"
-        cfg = SimConfig(
-            physics_dt=P.checked(get, "~physics_dt", 0.001, float, minimum=1e-4, maximum=0.01),
-            spawn_x=P.checked(get, "~x", 0.0), spawn_y=P.checked(get, "~y", 0.0),
-            spawn_yaw=P.checked(get, "~yaw", 0.0),
-            seed=P.checked(get, "~seed", 0, int, minimum=0),
-            wheel_friction=P.positive(get, "~wheel_friction", 1.0),
-            caster_stiffness=P.checked(get, "~caster_stiffness", 2e4, minimum=0.0),
-            caster_damping=P.checked(get, "~caster_damping", 500.0, minimum=0.0),
-            pid_p=P.checked(get, pid + "p", 100.0, minimum=0.0),
-            pid_i=P.checked(get, pid + "i", 0.01, minimum=0.0),
-            pid_d=P.checked(get, pid + "d", 10.0, minimum=0.0),
-            i_clamp=P.checked(get, pid + "i_clamp", 1.0, minimum=0.0),
-            torque_limit=P.positive(get, pid + "torque_limit", 3.0),
-            effective_inertia=P.checked(get, pid + "effective_inertia", 0.0, minimum=0.0),
-            lidar_samples=P.checked(get, "~lidar_samples", 720, int, minimum=2),
-            lidar_angle_min=P.checked(get, "~lidar_angle_min", -1.57, minimum=-math.pi),
-            lidar_angle_max=P.checked(get, "~lidar_angle_max", 1.57, maximum=math.pi),
-            lidar_range_min=P.checked(get, "~lidar_range_min", 0.10, minimum=0.0),
-            lidar_range_max=P.positive(get, "~lidar_range_max", 30.0),
-            lidar_noise_sd=P.checked(get, "~lidar_noise_sd", 0.01, minimum=0.0),
-            lidar_backend=P.checked(get, "~lidar_backend", "analytic", str,
-                                    choices=("analytic", "pybullet")),
-            imu_gyro_noise_sd=P.checked(get, "~imu_gyro_noise_sd", 0.0, minimum=0.0),
-            imu_accel_noise_sd=P.checked(get, "~imu_accel_noise_sd", 0.0, minimum=0.0),
-            imu_yaw_noise_sd=P.checked(get, "~imu_yaw_noise_sd", 0.0, minimum=0.0),
-            imu_yaw_drift_rate=P.checked(get, "~imu_yaw_drift_rate", 0.0),
-            camera_width=P.checked(get, "~camera_width", 640, int, minimum=1),
-            camera_height=P.checked(get, "~camera_height", 480, int, minimum=1),
-            camera_hfov=P.checked(get, "~camera_hfov", 1.047, minimum=0.01, maximum=3.0),
-            camera_near=P.positive(get, "~camera_near", 0.1),
-            camera_far=P.positive(get, "~camera_far", 20.0),
-            camera_renderer=P.checked(get, "~camera_renderer", "raycast", str,
-                                      choices=("raycast", "pybullet")),
-            texture_filter=P.checked(get, "~texture_filter", "nearest", str,
-                                     choices=("nearest", "trilinear")),
-        )
+        v = SCHEMA.read(rospy.get_param)
+        self.world_path = v.world or os.path.join(pkg_dir, "worlds", "rooms.world")
+        self.xacro_path = v.robot_xacro or os.path.join(pkg_dir, "urdf", "robot.urdf.xacro")
+        self.gui = v.gui
+        self.rtf_target = v.real_time_factor
+        self.world_frame = v.world_frame
+        self.base_frame = v.base_frame
+        cfg = sim_config(v.group('engine'))
         if cfg.lidar_angle_max <= cfg.lidar_angle_min:
             raise P.ParamError("parameters lidar_angle_min/max: expected angle_min < angle_max")
         if cfg.lidar_range_max <= cfg.lidar_range_min:
             raise P.ParamError("parameters lidar_range_min/max: expected range_min < range_max")
         if cfg.camera_far <= cfg.camera_near:
             raise P.ParamError("parameters camera_near/far: expected near < far")
-        camera_process = P.checked(get, "~camera_process", False, bool)
-        self.camera_latency = P.checked(get, "~camera_latency", 0.005, float, minimum=0.0)
-        rates = {n: _rate(get, "~" + n, d) for n, d in (
-            ("clock_rate", 100.0), ("coarse_clock_rate", 20.0), ("fine_clock_rate", 200.0),
-            ("encoder_rate", 200.0),
-            ("joint_states_rate", 50.0),
-            ("ground_truth_rate", 100.0), ("imu_rate", 150.0), ("scan_rate", 40.0),
-            ("camera_rate", 10.0), ("contacts_rate", 10.0))}
-        geometry = {}
-        for name, arg in (("~true_wheel_separation", "wheel_separation"),
-                          ("~true_left_wheel_radius", "left_wheel_radius"),
-                          ("~true_right_wheel_radius", "right_wheel_radius")):
-            value = P.checked(get, name, 0.0, minimum=0.0, maximum=1.0)
-            if value > 0:
-                geometry[arg] = value
+        camera_process = v.camera_process
+        self.camera_latency = v.camera_latency
+        rates = {name: v[name] for name in RATES}
+        geometry = {arg: v[name] for name, arg in TRUE_GEOMETRY.items() if v[name] > 0}
         if not os.path.isfile(self.xacro_path):
             raise UserError("%s: no such robot description (parameter robot_xacro)" % self.xacro_path)
 
@@ -189,25 +204,22 @@ class SimNode:
         self._frame_deadline = 0.0       # [s sim] publish the frame in flight by then
         self._frame_stats = [0, 0.0, 0.0]   # frames, sum and max of (publication - stamp) [s sim]
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
-        lock_topics = P.checked(get, "~lockstep_topics", [], list)
+        lock_topics = v.lockstep_topics
         if not all(isinstance(x, str) and x for x in lock_topics):
             raise P.ParamError("parameter lockstep_topics=%r: expected a list of topic names"
                                % (lock_topics,))
         # the rate asked of the lockstep topics' publishers (simrate.request_rates; 0 =
         # every message): the lockstep needs a stamp per slack, not every 200 Hz /odom
-        self.lockstep_rate = P.checked(get, "~lockstep_rate", 100.0, float, minimum=0.0)
+        self.lockstep_rate = v.lockstep_rate
         # with lockstep topics: time starts once their publishers are connected to the
         # simulator and every subscriber of its topics is connected, or after this long
-        self.startup_timeout = P.checked(get, "~startup_timeout", 20.0, float, minimum=0.0)
-        self.lockstep = Lockstep(lock_topics,
-                                 slack=P.positive(get, "~lockstep_slack", 0.02),
-                                 timeout=P.positive(get, "~lockstep_timeout", 2.0))
+        self.startup_timeout = v.startup_timeout
+        self.lockstep = Lockstep(lock_topics, slack=v.lockstep_slack, timeout=v.lockstep_timeout)
         self.timers["rtf"] = Periodic(1.0)
         # issue 15: a wheel without a finite command for this long [s sim] is set to 0
-        self.command_timeout = CommandTimeout(
-            P.checked(get, "~command_timeout", 0.5, float, minimum=0.0))
+        self.command_timeout = CommandTimeout(v.command_timeout)
         self._tick_period = min(self.timers[n].period for n in CLOCKS)
-        self.synchronous = P.checked(get, "~synchronous_publishing", True, bool)
+        self.synchronous = v.synchronous_publishing
         self._lock = threading.Lock()
         self._requests = []              # (what, argument, threading.Event); what: reset,
                                          # reset_world, place (x, y, yaw), pause, unpause, faults

@@ -27,6 +27,7 @@ from typing import Optional
 import cv2
 import numpy as np
 
+from apf_explorer.paramschema import Param
 from apf_explorer.geometry import compose, quaternion_from_matrix, quaternion_multiply, rotate  # noqa: F401 (re-exported)
 
 DEFAULT_DICTIONARY = "DICT_ARUCO_ORIGINAL"
@@ -38,35 +39,64 @@ CORNER_REFINEMENTS = {
     "APRILTAG": cv2.aruco.CORNER_REFINE_APRILTAG,
 }
 
-# Detector parameters: name (the ROS ~param and the keyword of MarkerDetector), OpenCV
-# DetectorParameters attribute, kind, default, minimum, maximum. The defaults are OpenCV
-# 4.10's except four tuned with bench/aruco_range on the simulator's 640 x 480 camera
-# (config/aruco.yaml gives the reasons): corner_refinement SUBPIX (OpenCV: NONE),
-# min_marker_perimeter_rate 0.08 (0.03), perspective_remove_pixel_per_cell 8 (4) and
-# adaptive_thresh_win_size_max 3 (23: one threshold pass instead of three).
+# Detector parameters (the ROS ~params of the node and the keywords of MarkerDetector),
+# declared once: apf_explorer.paramschema.Param (name, default, kind, unit, doc, bounds);
+# the OpenCV DetectorParameters attribute is the name in camelCase (OPENCV_NAMES for the
+# exception). The defaults are OpenCV 4.10's except four tuned with bench/aruco_range on
+# the simulator's 640 x 480 camera (config/aruco.yaml gives the reasons):
+# corner_refinement SUBPIX (OpenCV: NONE), min_marker_perimeter_rate 0.08 (0.03),
+# perspective_remove_pixel_per_cell 8 (4) and adaptive_thresh_win_size_max 3 (23: one
+# threshold pass instead of three).
 DETECTOR_PARAMS = (
-    ("corner_refinement", "cornerRefinementMethod", str, "SUBPIX", None, None),
-    ("corner_refinement_win_size", "cornerRefinementWinSize", int, 5, 1, 50),
-    ("corner_refinement_max_iterations", "cornerRefinementMaxIterations", int, 30, 1, 1000),
-    ("corner_refinement_min_accuracy", "cornerRefinementMinAccuracy", float, 0.1, 1e-6, 10.0),
-    ("adaptive_thresh_win_size_min", "adaptiveThreshWinSizeMin", int, 3, 3, 255),
-    ("adaptive_thresh_win_size_max", "adaptiveThreshWinSizeMax", int, 3, 3, 255),
-    ("adaptive_thresh_win_size_step", "adaptiveThreshWinSizeStep", int, 10, 1, 255),
-    ("adaptive_thresh_constant", "adaptiveThreshConstant", float, 7.0, -255.0, 255.0),
-    ("min_marker_perimeter_rate", "minMarkerPerimeterRate", float, 0.08, 1e-3, 4.0),
-    ("max_marker_perimeter_rate", "maxMarkerPerimeterRate", float, 4.0, 1e-3, 8.0),
-    ("polygonal_approx_accuracy_rate", "polygonalApproxAccuracyRate", float, 0.03, 1e-3, 0.5),
-    ("min_corner_distance_rate", "minCornerDistanceRate", float, 0.05, 0.0, 1.0),
-    ("min_distance_to_border", "minDistanceToBorder", int, 3, 0, 1000),
-    ("min_otsu_std_dev", "minOtsuStdDev", float, 5.0, 0.0, 255.0),
-    ("perspective_remove_pixel_per_cell", "perspectiveRemovePixelPerCell", int, 8, 1, 100),
-    ("perspective_remove_ignored_margin_per_cell", "perspectiveRemoveIgnoredMarginPerCell",
-     float, 0.13, 0.0, 0.49),
-    ("max_erroneous_bits_in_border_rate", "maxErroneousBitsInBorderRate", float, 0.35, 0.0, 1.0),
-    ("error_correction_rate", "errorCorrectionRate", float, 0.6, 0.0, 1.0),
-    ("detect_inverted_marker", "detectInvertedMarker", bool, False, None, None),
+    Param("corner_refinement", "SUBPIX", str, "", "corner refinement method",
+          choices=tuple(CORNER_REFINEMENTS)),
+    Param("corner_refinement_win_size", 5, int, "px", "half window of the sub-pixel search",
+          minimum=1, maximum=50),
+    Param("corner_refinement_max_iterations", 30, int, "-", "iterations of the sub-pixel "
+          "search at most", minimum=1, maximum=1000),
+    Param("corner_refinement_min_accuracy", 0.1, float, "px", "stop when a corner moves "
+          "less than this", minimum=1e-6, maximum=10.0),
+    Param("adaptive_thresh_win_size_min", 3, int, "px", "smallest adaptive-threshold window "
+          "(made odd)", minimum=3, maximum=255),
+    Param("adaptive_thresh_win_size_max", 3, int, "px", "largest adaptive-threshold window",
+          minimum=3, maximum=255),
+    Param("adaptive_thresh_win_size_step", 10, int, "px", "step between windows (min, "
+          "min + step, .. max)", minimum=1, maximum=255),
+    Param("adaptive_thresh_constant", 7.0, float, "grey levels", "subtracted from the local "
+          "mean", minimum=-255.0, maximum=255.0),
+    Param("min_marker_perimeter_rate", 0.08, float, "-", "x the larger image side: smallest "
+          "perimeter kept", minimum=1e-3, maximum=4.0),
+    Param("max_marker_perimeter_rate", 4.0, float, "-", "x the larger image side: largest "
+          "perimeter kept", minimum=1e-3, maximum=8.0),
+    Param("polygonal_approx_accuracy_rate", 0.03, float, "-", "x the perimeter: polygon "
+          "fitting tolerance", minimum=1e-3, maximum=0.5),
+    Param("min_corner_distance_rate", 0.05, float, "-", "x the perimeter: closest two "
+          "corners may be", minimum=0.0, maximum=1.0),
+    Param("min_distance_to_border", 3, int, "px", "candidates closer to the image edge are "
+          "dropped", minimum=0, maximum=1000),
+    Param("min_otsu_std_dev", 5.0, float, "grey levels", "below: the cells are taken as "
+          "uniform", minimum=0.0, maximum=255.0),
+    Param("perspective_remove_pixel_per_cell", 8, int, "px", "per cell in the rectified "
+          "marker image", minimum=1, maximum=100),
+    Param("perspective_remove_ignored_margin_per_cell", 0.13, float, "-", "of a cell ignored "
+          "at its margin", minimum=0.0, maximum=0.49),
+    Param("max_erroneous_bits_in_border_rate", 0.35, float, "-", "of the border bits that "
+          "may be white", minimum=0.0, maximum=1.0),
+    Param("error_correction_rate", 0.6, float, "-", "of the dictionary's correction "
+          "capacity used", minimum=0.0, maximum=1.0),
+    Param("detect_inverted_marker", False, bool, "", "also look for white-on-black markers"),
 )
-DETECTOR_DEFAULTS = {name: default for name, _, _, default, _, _ in DETECTOR_PARAMS}
+#: DETECTOR_PARAMS name -> OpenCV DetectorParameters attribute, where not the camelCase
+OPENCV_NAMES = {"corner_refinement": "cornerRefinementMethod"}
+DETECTOR_DEFAULTS = {p.name: p.default for p in DETECTOR_PARAMS}
+
+
+def opencv_name(name):
+    """The cv2.aruco.DetectorParameters attribute of detector setting ``name``."""
+    if name in OPENCV_NAMES:
+        return OPENCV_NAMES[name]
+    head, *rest = name.split("_")
+    return head + "".join(word.capitalize() for word in rest)
 
 
 class DetectorConfigError(ValueError):
@@ -111,11 +141,11 @@ def detector_parameters(**settings):
             "min_marker_perimeter_rate=%g >= max_marker_perimeter_rate=%g: expected min < max"
             % (values["min_marker_perimeter_rate"], values["max_marker_perimeter_rate"]))
     params = cv2.aruco.DetectorParameters()
-    for name, attr, kind, _, _, _ in DETECTOR_PARAMS:
-        value = kind(values[name])
-        if name == "corner_refinement":
+    for param in DETECTOR_PARAMS:
+        value = param.kind(values[param.name])
+        if param.name == "corner_refinement":
             value = int(CORNER_REFINEMENTS[value])
-        setattr(params, attr, value)
+        setattr(params, opencv_name(param.name), value)
     return params
 
 

@@ -39,57 +39,55 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
+from apf_explorer.paramschema import OptionalFrameId, Param, Schema
 from apf_explorer.simrate import synchronous_publisher
-from apf_explorer.vision.detector import (CORNER_REFINEMENTS, DEFAULT_DICTIONARY,
-                                          DETECTOR_PARAMS, DetectorConfigError, ImageError,
-                                          Intrinsics, MarkerDetector, UnsupportedEncoding,
-                                          compose, decode_image, dictionary_names,
+from apf_explorer.vision.detector import (DEFAULT_DICTIONARY, DETECTOR_PARAMS,
+                                          DetectorConfigError, ImageError, Intrinsics,
+                                          MarkerDetector, UnsupportedEncoding, compose, decode_image, dictionary_names,
                                           encode_image, set_opencv_threads)
 
 PROG = 'aruco_marker_publisher'
 
 
-def _frame(get_param, name, default):
-    value = params.checked(get_param, name, default, str)
-    if value.startswith('/') or value.strip() != value or ' ' in value:
-        raise params.ParamError("parameter %s=%r: expected a tf2 frame id (no leading '/', "
-                                "no spaces) or ''" % (name, value))
-    return value
+SCHEMA = Schema('aruco_marker_publisher', 'config/aruco.yaml', [
+    Param('dictionary', DEFAULT_DICTIONARY, str, '', "OpenCV predefined dictionary (any "
+          "name of cv2.aruco's DICT_*)"),
+    Param('marker_size', 0.09, float, 'm', "printed side, black border included", above=0),
+    Param('image_is_rectified', True, bool, '', "true: intrinsics from camera_info P, no "
+          "distortion (else K and D)"),
+    Param('camera_frame', '', OptionalFrameId, '', "frame of the poses; \"\" = the image's "
+          "header.frame_id"),
+    Param('reference_frame', '', OptionalFrameId, '', "\"\" = poses in the camera frame; "
+          "else transformed with tf2 (a frame whose transform is not available gets no "
+          "~markers message)"),
+    Param('transform_timeout', 0.1, float, 's', "simulated; wait this long for the tf at "
+          "the image stamp", minimum=0.0, maximum=10.0),
+    Param('marker_lifetime', 0.5, float, 's', "lifetime of the ~markers rviz markers (0 = "
+          "forever)", minimum=0.0),
+    Param('warn_period', 5.0, float, 's', "throttle period of repeated warnings (wall-clock "
+          "while waiting for camera_info, simulated otherwise)", above=0),
+    Param('stats_period', 60.0, float, 's', "simulated; period of the latency / CPU log "
+          "line (0 = at exit only)", minimum=0.0),
+    Param('opencv_threads', 1, int, '-', "threads of OpenCV's parallel loops "
+          "(cv2.setNumThreads; 0 = one per core)", minimum=0, maximum=64),
+] + [p.grouped('detector') for p in DETECTOR_PARAMS],
+    doc="ArUco marker publisher, aruco_ros's interface, report chapter 5 "
+        "(`apf_explorer.vision.node`); the detector settings are cv2.aruco's "
+        "DetectorParameters (`apf_explorer.vision.detector.DETECTOR_PARAMS`).")
 
 
 def read_params(get_param):
-    """Read and check every private parameter with ``get_param(name, default)``.
+    """Read and check every private parameter (:data:`SCHEMA`) with
+    ``get_param(name, default)``.
 
     Returns (node settings dict, detector settings dict), keys without '~'. Raises
     apf_explorer.params.ParamError (a UserError) with one line naming the culprit. Needs
     no ROS master when ``get_param`` is a plain function.
     """
-    p = {}
-    p['dictionary'] = params.checked(get_param, '~dictionary', DEFAULT_DICTIONARY, str,
-                                     choices=dictionary_names())
-    p['marker_size'] = params.positive(get_param, '~marker_size', 0.09)
-    p['image_is_rectified'] = params.checked(get_param, '~image_is_rectified', True, bool)
-    p['camera_frame'] = _frame(get_param, '~camera_frame', '')
-    p['reference_frame'] = _frame(get_param, '~reference_frame', '')
-    p['transform_timeout'] = params.checked(get_param, '~transform_timeout', 0.1, float,
-                                            minimum=0.0, maximum=10.0)
-    p['marker_lifetime'] = params.checked(get_param, '~marker_lifetime', 0.5, float,
-                                          minimum=0.0)
-    p['warn_period'] = params.positive(get_param, '~warn_period', 5.0)
-    p['stats_period'] = params.checked(get_param, '~stats_period', 60.0, float, minimum=0.0)
-    p['opencv_threads'] = params.checked(get_param, '~opencv_threads', 1, int, minimum=0,
-                                         maximum=64)
-    det = {}
-    for name, _, kind, default, lo, hi in DETECTOR_PARAMS:
-        if name == 'corner_refinement':
-            det[name] = params.checked(get_param, '~' + name, default, str,
-                                       choices=list(CORNER_REFINEMENTS))
-        elif kind is bool:
-            det[name] = params.checked(get_param, '~' + name, default, bool)
-        else:
-            det[name] = params.checked(get_param, '~' + name, default, kind, minimum=lo,
-                                       maximum=hi)
-    return p, det
+    values = SCHEMA.read(get_param)
+    params.check_value('~dictionary', values.dictionary, str, choices=dictionary_names())
+    det = values.group('detector')
+    return {k: v for k, v in values.items() if k not in det}, det
 
 
 class Stats:
@@ -126,40 +124,9 @@ class Stats:
                    1e3 * self.cpu_sum / n, 1e3 * self.cpu_max))
 
 
+@SCHEMA.document
 class ArucoMarkerPublisher(object):
     """aruco_ros-compatible ArUco marker publisher (see the module docstring for topics).
-
-    Private parameters (defaults; the same list, with units and reasons, in
-    config/aruco.yaml):
-
-    - ``~dictionary`` 'DICT_ARUCO_ORIGINAL': any OpenCV predefined dictionary name.
-    - ``~marker_size`` [m] 0.09: printed side, black border included (aruco_ros's default
-      is 0.05; the original's aruco.launch, and ours, set 0.09).
-    - ``~image_is_rectified`` true: use camera_info's P and no distortion (else K and D).
-    - ``~camera_frame`` '': frame of the poses; '' = the image's header.frame_id.
-    - ``~reference_frame`` '': when set, ``~markers`` poses are expressed in this frame via
-      tf2 (transform at the image stamp, waiting up to ``~transform_timeout`` [s] 0.1
-      simulated); a frame whose transform is not available gets no ``~markers`` message.
-    - ``~marker_lifetime`` [s] 0.5: lifetime of the rviz markers (0 = forever).
-    - ``~warn_period`` [s] 5.0: throttle period of repeated warnings (wall-clock while
-      waiting for camera_info, simulated otherwise).
-    - ``~stats_period`` [s] 60.0: simulated period of the latency / CPU summary line in the
-      log (0 = only at shutdown).
-    - ``~opencv_threads`` 1: threads of OpenCV's parallel loops in this process
-      (cv2.setNumThreads; 0 = OpenCV's default, one per core). One detection pass has
-      little to split, and waking a thread pool for it costs CPU.
-    - detector settings (apf_explorer.vision.detector.DETECTOR_PARAMS):
-      ``~corner_refinement`` 'SUBPIX' (NONE | SUBPIX | CONTOUR | APRILTAG),
-      ``~corner_refinement_win_size`` 5 [px], ``~corner_refinement_max_iterations`` 30,
-      ``~corner_refinement_min_accuracy`` 0.1 [px], ``~adaptive_thresh_win_size_min`` 3,
-      ``~adaptive_thresh_win_size_max`` 3, ``~adaptive_thresh_win_size_step`` 10 [px],
-      ``~adaptive_thresh_constant`` 7 [grey levels], ``~min_marker_perimeter_rate`` 0.08,
-      ``~max_marker_perimeter_rate`` 4.0 [x the larger image side],
-      ``~polygonal_approx_accuracy_rate`` 0.03, ``~min_corner_distance_rate`` 0.05,
-      ``~min_distance_to_border`` 3 [px], ``~min_otsu_std_dev`` 5 [grey levels],
-      ``~perspective_remove_pixel_per_cell`` 8, ``~perspective_remove_ignored_margin_per_cell``
-      0.13, ``~max_erroneous_bits_in_border_rate`` 0.35, ``~error_correction_rate`` 0.6,
-      ``~detect_inverted_marker`` false.
 
     Behaviour: until the first valid camera_info, images are still searched and
     ``~markers_list`` published (ids need no intrinsics), but there are no poses and so
