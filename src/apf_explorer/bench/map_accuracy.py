@@ -39,11 +39,11 @@ import numpy as np
 
 from apf_explorer.bench import PKG_DIR, RESULTS_DIR
 from apf_explorer.geometry import quaternion_yaw, wrap_angle
+from apf_explorer.robotgeometry import NOMINAL
 
 
 MODES = ("imu", "passive")
 GOAL_MODES = ("imu",)                    # issue 15: the map goals hold with imu odometry
-WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4
 
 # The route [m] in the world frame (= map frame: the robot starts at the origin, yaw 0):
 # base -> room 1 (door x = 5, y -4.0..-1.2) -> room 2 (door x = -5, y -2.6..0.5) ->
@@ -150,7 +150,7 @@ def drive(route, recorder, speed=0.5, wall_timeout=1200.0):
             v, w = 0.0, math.copysign(min(0.5, max(0.15, 1.5 * abs(err))), err)
         else:
             v, w = min(speed, 0.3 + dist), max(-1.0, min(1.0, 2.0 * err))
-        wheels.send(*unicycle_to_wheels(v, w, WHEEL_RADIUS, WHEEL_SEPARATION))
+        wheels.send(*unicycle_to_wheels(v, w, NOMINAL.radius, NOMINAL.separation))
     wheels.hold(0.0, 0.0, 1.0)
 
 

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 from apf_explorer.kinematics import unicycle_to_wheels, wheels_to_unicycle
+from apf_explorer.robotgeometry import NOMINAL
 
 
 @dataclass
@@ -42,7 +43,8 @@ class ControlOutput:
 class IoLinController:
     """I/O linearization on the point B, with the report's b = 0.1 m, k1 = k2 = 0.1."""
 
-    def __init__(self, b=0.1, k1=0.1, k2=0.1, wheel_radius=0.1, wheel_separation=0.4,
+    def __init__(self, b=0.1, k1=0.1, k2=0.1, wheel_radius=NOMINAL.radius,
+                 wheel_separation=NOMINAL.separation,
                  max_wheel_speed=0.0, max_wheel_accel=0.0):
         if b <= 0.0:
             raise ValueError("b must be > 0 (the point B must lie ahead of C)")

@@ -28,6 +28,7 @@ import math
 
 from apf_explorer.geometry import mean_angle, wrap_angle  # noqa: F401 (mean_angle re-exported)
 from apf_explorer.kinematics import wheels_to_unicycle
+from apf_explorer.robotgeometry import NOMINAL
 
 YAW_SOURCES = ('imu', 'encoders')
 
@@ -60,7 +61,8 @@ class OdometryIntegrator(object):
 
     Construction arguments (the node's private parameters of the same names):
 
-    - wheel_radius [m] (0.1), wheel_separation [m] (0.4): nominal geometry (URDF).
+    - wheel_radius [m], wheel_separation [m]: nominal geometry (default: the URDF's,
+      :data:`apf_explorer.robotgeometry.NOMINAL`).
     - left_radius_factor, right_radius_factor (1.0): c_L, c_R; the effective wheel
       radii are c_L * wheel_radius and c_R * wheel_radius.
     - wheelbase_factor (1.0): E_b; the effective wheelbase is E_b * wheel_separation.
@@ -87,7 +89,7 @@ class OdometryIntegrator(object):
     var_xy, var_yaw`` or :meth:`pose_covariance` / :meth:`twist_covariance`.
     """
 
-    def __init__(self, wheel_radius=0.1, wheel_separation=0.4,
+    def __init__(self, wheel_radius=NOMINAL.radius, wheel_separation=NOMINAL.separation,
                  left_radius_factor=1.0, right_radius_factor=1.0, wheelbase_factor=1.0,
                  initial_x=0.0, initial_y=0.0, initial_yaw=0.0, yaw_source='imu',
                  cov_initial_xy=1e-6, cov_initial_yaw=1e-6, cov_k_distance=1e-3,

@@ -8,6 +8,7 @@ Time is an integer count of physics steps, so rates derived from it do not drift
 import numpy as np
 import pybullet as pb
 
+from apf_explorer.robotgeometry import NOMINAL
 from apf_explorer.sim.config import SimConfig  # noqa: F401 (re-exported)
 from apf_explorer.sim.pid import WheelPID
 from apf_explorer.sim.robot import PyBulletRobot
@@ -34,7 +35,8 @@ class Simulation:
                                    config.spawn_yaw, config.wheel_friction,
                                    caster_stiffness=config.caster_stiffness,
                                    caster_damping=config.caster_damping)
-        radius = 0.1
+        # the nominal radius (robotgeometry, the URDF's), also with a true_* geometry
+        radius = NOMINAL.radius
         inertia = config.effective_inertia or (
             max(self.robot.wheel_inertia) + self.robot.total_mass * radius ** 2 / 2.0)
         self.pid = WheelPID(config.pid_p, config.pid_i, config.pid_d, inertia,
