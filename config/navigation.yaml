@@ -68,7 +68,8 @@ result_file: ""          # JSON result written at the end; "" = none (launch arg
 # rooms: - {name, goal: arrival point [m] in the odom frame (= world at start), direction:
 # the way the room extends from it (the report's "y decreased by 1"), max_steps:
 # exploration steps at most (the lidar usually ends the room first, see far_side_distance)}
-rooms: []                # [] = the world's rooms
+rooms: []                # empty: the world's rooms; else {name, goal: [x, y], direction,
+                         # max_steps} each, replacing them
 base: []                 # [m] start and end of the mission; [] = the world's base
 
 # -- APF planner (eqs. 17-35) -------------------------------------------------------------

@@ -178,7 +178,7 @@ SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
           "the base and the spawn pose unless ~rooms / ~base are set (launch arg)",
           in_yaml=False),
     Param('rooms', [], list, '',
-          "[] = the world's rooms; else {name, goal: [x, y], direction, max_steps} "
+          "empty: the world's rooms; else {name, goal: [x, y], direction, max_steps} "
           "each, replacing them", group='mission'),
     Param('base', [], list, 'm',
           "start and end of the mission; [] = the world's base", group='mission'),
