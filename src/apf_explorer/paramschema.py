@@ -22,7 +22,6 @@ The same declaration is what the rest is generated from or checked against:
 - ``config/*.yaml``: a unit test holds every default and unit (the ``# [unit]`` of a
   key's comment) against the YAML the launch files load, in both directions.
 """
-import argparse
 import dataclasses
 import math
 import sys
@@ -273,31 +272,10 @@ def markdown(all_schemas=None):
 def main(argv=None):
     """Write (``--markdown``) or check (``--check``) docs/parameters.md."""
     import os
+    from apf_explorer.docgen import write_or_check
     from apf_explorer.package import package_path
-    parser = argparse.ArgumentParser(prog='paramschema', description=main.__doc__)
-    parser.add_argument('--markdown', action='store_true',
-                        help='write docs/parameters.md')
-    parser.add_argument('--check', action='store_true',
-                        help='exit 1 if docs/parameters.md is not up to date')
-    parser.add_argument('--out', help='file to write (default: docs/parameters.md)')
-    args = parser.parse_args(argv)
-    path = args.out or os.path.join(package_path(), 'docs', 'parameters.md')
-    text = markdown()
-    if args.check:
-        with open(path) as fh:
-            current = fh.read()
-        if current != text:
-            sys.stderr.write("%s is not up to date: run python -m apf_explorer.paramschema "
-                             "--markdown\n" % path)
-            return 1
-        return 0
-    if args.markdown:
-        with open(path, 'w') as fh:
-            fh.write(text)
-        sys.stdout.write(path + '\n')
-        return 0
-    sys.stdout.write(text)
-    return 0
+    return write_or_check('paramschema', os.path.join(package_path(), 'docs', 'parameters.md'),
+                          markdown(), argv, main.__doc__)
 
 
 if __name__ == '__main__':
