@@ -22,6 +22,8 @@ import os
 import sys
 import time
 
+from apf_explorer.package import package_path
+
 TOPICS = (("/clock", "rosgraph_msgs/Clock"), ("/scan", "sensor_msgs/LaserScan"),
           ("/imu", "sensor_msgs/Imu"), ("/joint_states", "sensor_msgs/JointState"),
           ("/diff_wheels/vel", "std_msgs/Float32MultiArray"),
@@ -86,7 +88,8 @@ def main(argv=None):
         for k in range(args.launches):
             launch = env.launch("sim.launch", log_name="sim_%d.log" % k,
                                 forget_time=not args.keep_time, real_time_factor="0",
-                                world="empty.world")
+                                world=os.path.join(package_path(), "worlds",
+                                                   "empty.world"))
             start_time, w0 = rospy.get_time(), time.monotonic()
             first = {}
             counters = {t: [_Counter() for _ in range(args.subscribers)] for t, _ in TOPICS}
@@ -107,8 +110,12 @@ def main(argv=None):
             counts = {t: [c.n for c in cs] for t, cs in counters.items()}
             for sub in subs:
                 sub.unregister()
+            ended = launch.poll()
             env.terminate(launch)
             problems = judge(counts, first.get("clock"), start_time)
+            if ended is not None and rospy.get_time() < args.sim_seconds:
+                problems.insert(0, "the launch ended (exit code %s) before simulated time "
+                                "%.1f s: see its log sim_%d.log" % (ended, args.sim_seconds, k))
             if timed_out:
                 problems.append("simulated time did not reach %.1f s in %.0f s wall"
                                 % (args.sim_seconds, args.wall_timeout))
