@@ -87,7 +87,7 @@ from apf_explorer.paramschema import FrameId, Param, Schema
 from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION
 from apf_explorer.simrate import SimRate, request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
-from apf_explorer.worlds.mission import navigation_mission
+from apf_explorer.worlds.mission import MissionError, navigation_mission
 from apf_explorer.geometry import quaternion_yaw
 # global fallback on /map (issue 14)
 from nav_msgs.msg import OccupancyGrid
@@ -95,6 +95,7 @@ from rospy.numpy_msg import numpy_msg
 from apf_explorer.navigation.global_planner import GlobalPlanner, GridMap, PlannerConfig
 
 PROG = 'navigation'
+WORLD_ERROR_GRACE = 30.0     # [s wall] see _main
 #: the ArUco node's id list, published for every camera frame it processes (empty when
 #: it reads nothing): the input whose staleness says the detector is alive
 MARKERS_TOPIC = 'aruco_marker_publisher/markers_list'
@@ -958,9 +959,32 @@ class NavigationNode(object):
         return 0 if result['outcome'] in ('found', 'not_found') else 1
 
 
+def _world_loads(path):
+    """Whether the world file ``path`` reads (the simulator's own check)."""
+    from apf_explorer.worlds.sdf_reader import load_world
+    try:
+        load_world(path)
+    except Exception:   # noqa: BLE001 - any reason: the simulator names it
+        return False
+    return True
+
+
 def _main():
     rospy.init_node('mobile_navigation_node')
-    cfg = read_params(rospy.get_param)
+    try:
+        cfg = read_params(rospy.get_param)
+    except MissionError:
+        # A world that is itself missing or malformed has no mission file either: the
+        # simulator names the world's problem and ends the launch; this node's line
+        # ("no mission file") would only race it. Say it only if the world reads, or
+        # if nothing ends the launch (this node alone) within WORLD_ERROR_GRACE.
+        if not _world_loads(rospy.get_param('~world', '')):
+            deadline = time.monotonic() + WORLD_ERROR_GRACE
+            while not rospy.is_shutdown() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if rospy.is_shutdown():
+                return 1
+        raise
     target = resolve_marker_id(rospy.get_param)
     node = NavigationNode(cfg, target)
     status = node.run()
