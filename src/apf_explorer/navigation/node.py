@@ -870,10 +870,15 @@ class NavigationNode(object):
             out.markers.append(self._marker('goal_labels', i, Marker.TEXT_VIEW_FACING,
                                             gx, gy + 0.45, 0.5, (0.45, 0.45, 0.45),
                                             _color(1.0, 1.0, 1.0), name))  # above the dot
+        # also sent again with every visualisation array: the topic is latched, and a
+        # subscriber that connects later (rviz opened mid-mission, a test's log on a
+        # loaded machine) would otherwise only ever get the latest, goal-less array
+        self._goal_markers = list(out.markers)
         self.p_markers.publish(out)
 
     def _publish_viz(self, obs, cmd):
         out = MarkerArray()
+        out.markers.extend(getattr(self, '_goal_markers', ()))
         x, y, _ = obs.pose
         arrow = self._marker('apf_force', 0, Marker.ARROW, 0.0, 0.0, 0.0, (0.04, 0.08, 0.1),
                              _color(0.1, 0.4, 1.0))
