@@ -533,6 +533,7 @@ class NavigationNode(object):
         self.p_force = synchronous_publisher('navigation/apf_force', Vector3Stamped)
         self.p_markers = rospy.Publisher('navigation/markers', MarkerArray, queue_size=2,
                                          latch=True)
+        self._goal_markers = []      # sent with every visualisation array (_publish_goals)
         self.p_path = rospy.Publisher('navigation/odom_path', Path, queue_size=1, latch=True)
         # /odom (200 Hz) raw: the pose and twist are read from the bytes (apf_explorer.rawmsg)
         rospy.Subscriber('odom', rospy.AnyMsg, self._on_odom, queue_size=20, tcp_nodelay=True)
@@ -878,7 +879,7 @@ class NavigationNode(object):
 
     def _publish_viz(self, obs, cmd):
         out = MarkerArray()
-        out.markers.extend(getattr(self, '_goal_markers', ()))
+        out.markers.extend(self._goal_markers)
         x, y, _ = obs.pose
         arrow = self._marker('apf_force', 0, Marker.ARROW, 0.0, 0.0, 0.0, (0.04, 0.08, 0.1),
                              _color(0.1, 0.4, 1.0))
