@@ -53,6 +53,7 @@ STOP_TIME = 1.0           # [s] simulated from the zero command to rest: braking
 OBSERVE = 1.5             # [s] simulated, watched after the navigation node has ended
 REST_SPEED = 0.02         # [m/s] and
 REST_TURN = 0.05          # [rad/s] at most, ground truth, for "at rest"
+CLOCK_TICK = 1.0 / yaml.safe_load(open(os.path.join(ROOT, 'config', 'sim.yaml')))['clock_rate']
 RESUME_LIMIT = 1.0        # [s] simulated: driving again after the data is back (loose)
 WALL_LIMIT = 900.0        # [s] wall-clock timeout only (loaded 2-core machine)
 
@@ -93,14 +94,22 @@ class Wheels:
         self.right.unregister()
 
 
-def reaction(wheels, start, end):
+def reaction(wheels, start, end, back):
     """(moving before, t of the first zero command from which the wheels stay zero up to
-    ``end``, t of the first nonzero command after ``end``) for a loss starting at
-    ``start`` [s] and ending at ``end`` [s]."""
+    the data's return, t of the first nonzero command after ``end``) for a loss starting
+    at ``start`` [s] and ending at ``end`` [s] (simulated), the data seen back by this
+    process at ``back`` [s, its receipt clock].
+
+    Every t here is a receipt time on this process's /clock, which on a loaded machine
+    lags the simulator's (a 100 Hz clock, its own connection thread): the command the
+    navigation sends on the first message back can be received at a clock reading still
+    below ``end``. So the loss is held to end where this process saw the data return,
+    less one clock tick for the order of the two connection threads."""
     cmds = wheels.commands()
     before = [abs(l) + abs(r) for t, l, r in cmds if start - 1.0 <= t < start]
     moving = bool(before) and max(before) > 0.1
-    during = [(t, l, r) for t, l, r in cmds if start <= t < end]
+    until = min(end, back) - CLOCK_TICK
+    during = [(t, l, r) for t, l, r in cmds if start <= t < until]
     t_zero = None
     for t, l, r in during:
         if l == 0.0 and r == 0.0:
@@ -108,8 +117,13 @@ def reaction(wheels, start, end):
                 t_zero = t
         else:
             t_zero = None
-    t_resume = next((t for t, l, r in cmds if t >= end and (l != 0.0 or r != 0.0)), None)
+    t_resume = next((t for t, l, r in cmds if t >= until and (l != 0.0 or r != 0.0)), None)
     return moving, t_zero, t_resume
+
+
+def seen_back(log, end):
+    """Receipt time [s] of the first message of ``log`` stamped at or after ``end``."""
+    return next((t for t, m in log.items if m.header.stamp.to_sec() >= end), float('inf'))
 
 
 def gap(stamps, start):
@@ -177,13 +191,13 @@ def loss_run(ros_env, tmp_path_factory):
         unregister_all(logs)
 
 
-def _check_loss(run, topic, stamps, start, duration):
+def _check_loss(run, topic, log, start, duration):
     end = start + duration
-    last, first = gap(stamps, start)
+    last, first = gap(log.stamps(), start)
     # the producer stopped on the window, to the tick (40 Hz scan, 200 Hz odom)
     assert last is not None and start - 0.03 <= last < start, (topic, last)
     assert first is not None and end <= first < end + 0.03, (topic, first)
-    moving, t_zero, t_resume = reaction(run['wheels'], start, end)
+    moving, t_zero, t_resume = reaction(run['wheels'], start, end, seen_back(log, end))
     assert moving, "the robot was not driving before the %s loss" % topic
     assert t_zero is not None, "the wheels were not held at zero during the %s loss" % topic
     delay = t_zero - start
@@ -203,13 +217,13 @@ def _check_loss(run, topic, stamps, start, duration):
 
 
 def test_scan_loss_stops_the_wheels_says_so_and_resumes(loss_run):
-    _check_loss(loss_run, '/scan', loss_run['scan'].stamps(), *SCAN_LOSS)
+    _check_loss(loss_run, '/scan', loss_run['scan'], *SCAN_LOSS)
 
 
 def test_odom_loss_stops_the_wheels_says_so_and_resumes(loss_run):
     # the simulator's lockstep on /odom holds time ~lockstep_timeout wall seconds, then
     # lets the silent topic go: the mission goes on, the staleness counts in sim time
-    _check_loss(loss_run, '/odom', loss_run['odom'].stamps(), *ODOM_LOSS)
+    _check_loss(loss_run, '/odom', loss_run['odom'], *ODOM_LOSS)
 
 
 def test_mission_completes_despite_the_losses(loss_run):

@@ -307,3 +307,34 @@ def test_supervisor_yaml_lists_the_default_nodes():
     cfg = yaml.safe_load(open(os.path.join(os.path.dirname(CONFIG), 'supervisor.yaml')))
     assert tuple(cfg['watch_nodes']) == DEFAULT_WATCH_NODES
     assert cfg['node_check_period'] > 0
+
+
+def test_command_timeout_checked_only_at_next_check_acts_as_every_step():
+    """The simulator's loop runs CommandTimeout.apply only from next_check() on (it
+    skips the steps between events): over random command streams, with silences longer
+    and shorter than the timeout, a NaN and no command at the start, the wheels are
+    zeroed at the same steps as when apply runs on every 1 ms step."""
+    import math
+    import random
+    from apf_explorer.sim.command import CommandTimeout
+    rng = random.Random(7)
+    for trial in range(20):
+        every, skip = CommandTimeout(SIM_TIMEOUT), CommandTimeout(SIM_TIMEOUT)
+        cmd_every, cmd_skip = [1.0, 1.0], [1.0, 1.0]
+        stops_every, stops_skip = [], []
+        next_check = -math.inf
+        for step in range(3000):
+            t = step * 1e-3
+            if rng.random() < (0.02 if (step // 700) % 2 else 0.0005):
+                wheel = rng.randrange(2)
+                value = float('nan') if rng.random() < 0.05 else rng.uniform(-5, 5)
+                for watch, cmd in ((every, cmd_every), (skip, cmd_skip)):
+                    if watch.command(wheel, value, t):
+                        cmd[wheel] = value
+            stops_every += [(step, w) for w in every.apply(t, cmd_every)]
+            if t + 1e-9 >= next_check:
+                stops_skip += [(step, w) for w in skip.apply(t, cmd_skip)]
+                # the loop's other events: a 200 Hz timer
+                next_check = min((step // 5 + 1) * 5e-3, skip.next_check())
+            assert cmd_every == cmd_skip, (trial, step)
+        assert stops_every == stops_skip and stops_every, trial

@@ -107,6 +107,14 @@ def format_census(rows, sim_seconds, wall_seconds, min_rate):
     return "\n".join(lines)
 
 
+def _value(reply):
+    """The value of a ROS slave API reply [code, status, value], or None for a failure
+    code or a reply without a value (a node shutting down answers [-1, reason])."""
+    if isinstance(reply, (list, tuple)) and len(reply) >= 3 and reply[0] == 1:
+        return reply[2]
+    return None
+
+
 class Bus:
     """The nodes of a master and their connection counters."""
 
@@ -133,10 +141,12 @@ class Bus:
         for name, uri in sorted(self.uris.items()):
             try:
                 proxy = xmlrpc.client.ServerProxy(uri)
-                stats = proxy.getBusStats(CALLER)[2]
-                info = proxy.getBusInfo(CALLER)[2]
+                stats = _value(proxy.getBusStats(CALLER))
+                info = _value(proxy.getBusInfo(CALLER))
             except (OSError, xmlrpc.client.Error):
                 continue                      # a node gone: its connections drop out
+            if stats is None or info is None:
+                continue                      # a node that answers without its counters
             counts.extend(connection_counts(name, stats, info, self.name_of).items())
         return merge(counts)
 

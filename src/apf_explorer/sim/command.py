@@ -27,6 +27,20 @@ class CommandTimeout:
         self.expired[wheel] = False
         return True
 
+    def next_check(self):
+        """The earliest simulated time [s] at which :meth:`apply` can change anything
+        (-inf: at once; inf: never, until a command comes). A command coming later only
+        moves it later, so a loop may skip :meth:`apply` until then."""
+        if self.timeout <= 0.0:
+            return math.inf
+        due = math.inf
+        for wheel, last in enumerate(self.last):
+            if not self.expired[wheel]:
+                if last is None:
+                    return -math.inf
+                due = min(due, last + self.timeout)
+        return due
+
     def apply(self, now, command):
         """Zero the entries of ``command`` (a mutable [left, right]) whose last finite
         command is older than the timeout at ``now`` [s]; returns the wheels stopped by

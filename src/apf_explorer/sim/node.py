@@ -29,6 +29,7 @@ Parameters (private, values in config/sim.yaml and config/controllers.yaml): the
 in SimNode's docstring, generated from SCHEMA; each is checked at start and a bad one is
 a one-line error.
 """
+import math
 import os
 import struct
 import threading
@@ -612,40 +613,52 @@ class SimNode:
                               % (time.monotonic() - started))
         self._pace_origin = None
         rtf_mark = (0.0, time.monotonic())
+        # Between two events (a timer's tick, the frame in flight's deadline, a wheel
+        # command's timeout) a step only integrates: the loop skips the checks, which
+        # at 1 kHz cost more than some of the steps' physics (the same publications at
+        # the same times: each check is made again at the first step that reaches it).
+        next_event = -math.inf
         while not rospy.is_shutdown():
             if self._requests:
                 self._handle_requests()
                 rtf_mark = (s.time, time.monotonic())
+                next_event = -math.inf
             if self._paused:
                 time.sleep(0.01)
                 continue
             t = s.time
-            due = [pub for timer, pub in self.clocks if timer.due(t)]
-            if due:
+            if t + 1e-9 >= next_event:
+                due = [pub for timer, pub in self.clocks if timer.due(t)]
                 stamp = rospy.Time.from_sec(t)
-                self.m_clock.clock = stamp
-                for pub in due:
-                    pub.publish(self.m_clock)
-                set_sim_time(stamp)     # this node's own clock, without subscribing to it
-                if self.lockstep.topics:
-                    self.lockstep.wait(t - self._tick_period, rospy.is_shutdown)
-                self._pace(t)
-            else:
-                stamp = None
-            if stamp is None:
-                stamp = rospy.Time.from_sec(t)
-            self._publish_due(stamp, t)
-            if tm["rtf"].due(t) and t > 0:
-                now = time.monotonic()
-                dt_wall = now - rtf_mark[1]
-                if dt_wall > 0:
-                    self.p_rtf.publish(Float64((t - rtf_mark[0]) / dt_wall))
-                rtf_mark = (t, now)
-            for wheel in self.command_timeout.apply(t, s.command):
-                rospy.logwarn("sim: no finite %s wheel command for %.2f s (simulated): wheel "
-                              "set to 0 (command_timeout)" % (("left", "right")[wheel],
-                                                              self.command_timeout.timeout))
+                if due:
+                    self.m_clock.clock = stamp
+                    for pub in due:
+                        pub.publish(self.m_clock)
+                    set_sim_time(stamp)     # this node's own clock, without subscribing
+                    if self.lockstep.topics:
+                        self.lockstep.wait(t - self._tick_period, rospy.is_shutdown)
+                    self._pace(t)
+                self._publish_due(stamp, t)
+                if tm["rtf"].due(t) and t > 0:
+                    now = time.monotonic()
+                    dt_wall = now - rtf_mark[1]
+                    if dt_wall > 0:
+                        self.p_rtf.publish(Float64((t - rtf_mark[0]) / dt_wall))
+                    rtf_mark = (t, now)
+                for wheel in self.command_timeout.apply(t, s.command):
+                    rospy.logwarn("sim: no finite %s wheel command for %.2f s (simulated): "
+                                  "wheel set to 0 (command_timeout)" % (
+                                      ("left", "right")[wheel], self.command_timeout.timeout))
+                next_event = self._next_event()
             s.step()
+
+    def _next_event(self):
+        """The simulated time [s] of the loop's next event: the earliest timer tick, the
+        deadline of a frame in flight, a wheel command's timeout."""
+        due = min(timer.next for timer in self.timers.values())
+        if self.renderer is not None and self.renderer.pending is not None:
+            due = min(due, self._frame_deadline)
+        return min(due, self.command_timeout.next_check())
 
     def _pace(self, t):
         """Sleep so that simulated time runs at ~real_time_factor times wall time."""
