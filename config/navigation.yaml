@@ -92,9 +92,10 @@ lm_persist: 0.2          # [s] eq. 35 must hold this long (0 = one cycle, as the
 b: 0.1                   # [m] point B ahead of the wheel axle (report 0.1)
 k1: 0.1                  # [1/s] position gain on y1 (report 0.1)
 k2: 0.1                  # [1/s] position gain on y2 (report 0.1)
-wheel_radius: 0.1        # [m] nominal radius of both driven wheels (the URDF's)
-wheel_separation: 0.4    # [m] nominal wheelbase, the distance between the wheels' contact
-                         # lines (the URDF's)
+wheel_radius: 0.0        # [m] radius of both driven wheels; 0 = robot_description's, a value
+                         # overrides it (a calibration)
+wheel_separation: 0.0    # [m] wheelbase, the distance between the wheels' contact lines; 0 =
+                         # robot_description's, a value overrides it (a calibration)
 max_wheel_speed: 9.0     # [rad/s] both wheels scaled down together beyond it; 0 = none
 max_wheel_accel: 30.0    # [rad/s^2] rate limiter (the report's future-work filter); 0 = off
 # Worst case (id 8) in the simulator run in lockstep with these cores, without ROS: with

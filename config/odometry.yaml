@@ -18,10 +18,11 @@ yaw_source: imu          # imu (yaw from the IMU orientation, relative to the fi
                          # message, plus initial_yaw) or encoders (passive odometry, eq.
                          # 10); set by the launch arg odometry:=imu|passive
 
-# -- geometry (the URDF's) --------------------------------------------------------------
-wheel_radius: 0.1        # [m] nominal radius of both driven wheels (the URDF's)
-wheel_separation: 0.4    # [m] nominal wheelbase, the distance between the wheels' contact
-                         # lines (the URDF's)
+# -- geometry: robot_description's (the URDF's), read once at start-up -------------------
+wheel_radius: 0.0        # [m] radius of both driven wheels; 0 = robot_description's, a value
+                         # overrides it (a calibration)
+wheel_separation: 0.0    # [m] wheelbase, the distance between the wheels' contact lines; 0 =
+                         # robot_description's, a value overrides it (a calibration)
 
 # -- UMBmark calibration (apf_explorer.odometry.umbmark); 1.0 = none ------------------
 wheelbase_factor: 1.0    # [-] UMBmark E_b: effective wheelbase = E_b * wheel_separation

@@ -312,7 +312,7 @@ def test_read_params_defaults():
 
 
 @pytest.mark.parametrize('name,value', [
-    ('~rate', -5.0), ('~rate', 0), ('~yaw_source', 'gps'), ('~wheel_radius', 0.0),
+    ('~rate', -5.0), ('~rate', 0), ('~yaw_source', 'gps'), ('~wheel_radius', -0.1),
     ('~stale_timeout', -1.0), ('~initial_x', float('nan')), ('~odom_frame', ''),
     ('~base_frame', '/robot_footprint'), ('~wheelbase_factor', 0.0),
     ('~cov_k_distance', -1e-3), ('~rate', 'fast'),

@@ -12,9 +12,10 @@ from apf_explorer import paramschema
 from apf_explorer.launchconfig import read_launch
 from apf_explorer.navigation import node as navnode
 from apf_explorer.navigation.apf import ApfGains
+from apf_explorer.navigation.controller import IoLinController
 from apf_explorer.params import ParamError
 from apf_explorer.paramschema import FrameId, Param, Schema
-from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION, package_geometry
+from apf_explorer.robotgeometry import NOMINAL, WHEEL_RADIUS, WHEEL_SEPARATION, package_geometry
 
 from navconfig import yaml_store
 
@@ -153,13 +154,19 @@ def test_values_read_as_attributes_and_by_group():
     assert values.a == 1.0 and values["b"] == 2 and values.group("g") == {"a": 1.0}
 
 
-def test_the_wheel_geometry_parameters_are_the_urdf_s():
+def test_the_cores_nominal_geometry_is_the_urdf_s():
+    """NOMINAL (the default of the rospy-free cores) against the package URDF; the nodes'
+    ~wheel_radius / ~wheel_separation are the one declaration, 0 = robot_description's
+    (apf_explorer.robotgeometry.robot_geometry; test_robotgeometry)."""
     urdf = package_geometry()
-    assert (WHEEL_RADIUS.default, WHEEL_SEPARATION.default) == pytest.approx(
-        (urdf.radius, urdf.separation))
+    assert (NOMINAL.radius, NOMINAL.separation) == pytest.approx((urdf.radius, urdf.separation))
+    assert (IoLinController().wheel_radius, IoLinController().wheel_separation) == (
+        NOMINAL.radius, NOMINAL.separation)
     for node in ("odometry", "mobile_navigation_node"):
-        assert BY_NODE[node]["wheel_radius"].default == WHEEL_RADIUS.default
-        assert BY_NODE[node]["wheel_separation"].default == WHEEL_SEPARATION.default
+        for declared in (WHEEL_RADIUS, WHEEL_SEPARATION):
+            param = BY_NODE[node][declared.name]
+            assert dataclasses.replace(param, group=None) == declared
+            assert param.default == 0.0
 
 
 def test_the_report_profile_holds_the_report_s_apf_gains():

@@ -84,7 +84,7 @@ from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, Mis
 from apf_explorer.navigation import result as mission_result
 from apf_explorer.navigation.safety import CatchUp, InputWatch, control_cycle
 from apf_explorer.paramschema import FrameId, Param, Schema
-from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION
+from apf_explorer.robotgeometry import WHEEL_RADIUS, WHEEL_SEPARATION, robot_geometry
 from apf_explorer.simrate import SimRate, request_rates, synchronous_publisher
 from apf_explorer.tfcache import RawTfListener, TfCache, TfLookupError
 from apf_explorer.worlds.mission import MissionError, navigation_mission
@@ -370,7 +370,10 @@ _DEGREES = {'sector_deg': 'sector', 'rotate_angle_deg': 'rotate_angle',
 def read_params(get_param):
     """Read and check every private parameter (:data:`SCHEMA`; ~marker_id is
     :func:`resolve_marker_id`'s); returns a dict, the cores' arguments grouped in
-    ``gains``, ``controller``, ``mission`` and ``global_planner``.
+    ``gains``, ``controller``, ``mission`` and ``global_planner``; the controller's
+    wheel geometry is :func:`apf_explorer.robotgeometry.robot_geometry`'s
+    (``robot_description``'s unless ``~wheel_radius`` / ``~wheel_separation`` override
+    it), ``wheel_geometry_origin`` one line saying where it came from.
 
     Raises :class:`apf_explorer.params.ParamError` (one line) on a bad value.
     """
@@ -394,6 +397,10 @@ def read_params(get_param):
     for group in ('gains', 'controller', 'mission', 'global_planner'):
         groups[group] = {_DEGREES.get(k, k): math.radians(x) if k in _DEGREES else x
                          for k, x in v.group(group).items()}
+    controller = groups['controller']
+    geometry, p['wheel_geometry_origin'] = robot_geometry(
+        get_param, controller['wheel_radius'], controller['wheel_separation'])
+    controller.update(wheel_radius=geometry.radius, wheel_separation=geometry.separation)
     gains = groups['gains']
     gains['max_speed'] = gains.pop('max_setpoint_speed')
     gains['dt'] = 1.0 / p['planner_rate']
@@ -545,6 +552,7 @@ class NavigationNode(object):
         self._publish_status()
         rospy.loginfo("navigation: target id %d, profile %s, rooms %s", target_id,
                       cfg['profile'], ", ".join(r.name for r in self.mission.cfg.rooms))
+        rospy.loginfo("navigation: controller's %s", cfg['wheel_geometry_origin'])
 
     # -- callbacks ---------------------------------------------------------------------
     def _on_odom(self, raw):

@@ -7,8 +7,10 @@ a Twist become the left and right wheel speeds [rad/s] with the inverse of repor
 components cannot be driven by a differential drive and are ignored. The wheel radius
 and separation are read from the robot's URDF (:func:`wheel_geometry`), the nominal one
 that robot_state_publisher gets, as diff_drive_controller reads them from
-``robot_description``: a simulator built with other true wheels (``true_wheel_*``
-parameters, report ch. 4) drives off a cmd_vel as a real robot with such wheels would.
+``robot_description`` (the simulator node through
+:func:`apf_explorer.robotgeometry.robot_geometry`, as every node that needs them): a
+simulator built with other true wheels (``true_wheel_*`` parameters, report ch. 4)
+drives off a cmd_vel as a real robot with such wheels would.
 A Twist with a non-finite component is refused whole (:func:`twist_problem`).
 """
 import math
@@ -61,7 +63,11 @@ def _cylinder_radius(link):
         for part in link.findall(kind):
             cyl = part.find("geometry/cylinder")
             if cyl is not None and cyl.get("radius") is not None:
-                return float(cyl.get("radius"))
+                try:
+                    return float(cyl.get("radius"))
+                except ValueError:
+                    raise GeometryError("link %s: cylinder radius=%r is not a number"
+                                        % (link.get("name"), cyl.get("radius")))
     return None
 
 
@@ -70,31 +76,32 @@ def wheel_geometry(urdf_text, joints=WHEEL_JOINTS):
     two wheel joints' origins in the ground plane (x, y of their common parent link,
     whose z is taken to be vertical), the radius the mean of the
     two wheel links' cylinders (collision, else visual). Raises :class:`GeometryError`
-    (one line) when a joint or cylinder is missing or the joints have different parents."""
+    (one line, without saying which URDF: the caller names it) when a joint or cylinder
+    is missing or unreadable, or the joints have different parents."""
     try:
         root = ET.fromstring(urdf_text)
     except ET.ParseError as err:
-        raise GeometryError("robot description: not XML (%s)" % err)
+        raise GeometryError("not XML (%s)" % err)
     by_name = {j.get("name"): j for j in root.findall("joint")}
     links = {l.get("name"): l for l in root.findall("link")}
     found = []
     for name in joints:
         joint = by_name.get(name)
         if joint is None:
-            raise GeometryError("robot description: no joint %r (the driven wheels are %s)"
+            raise GeometryError("no joint %r (the driven wheels are %s)"
                                 % (name, " and ".join(joints)))
         parent, child = joint.find("parent"), joint.find("child")
         parent = parent.get("link") if parent is not None else None
         child = child.get("link") if child is not None else None
         radius = _cylinder_radius(links[child]) if child in links else None
         if radius is None:
-            raise GeometryError("robot description: joint %r: its child link %r has no "
-                                "cylinder to take the wheel radius from" % (name, child))
+            raise GeometryError("joint %r: its child link %r has no cylinder to take "
+                                "the wheel radius from" % (name, child))
         found.append((parent, _xyz(joint), radius))
     (pa, xa, ra), (pb, xb, rb) = found
     if pa != pb:
-        raise GeometryError("robot description: wheel joints %s have different parents "
-                            "(%s, %s)" % (" and ".join(joints), pa, pb))
+        raise GeometryError("wheel joints %s have different parents (%s, %s)"
+                            % (" and ".join(joints), pa, pb))
     # on the ground plane: wheels of unequal radii have their axles at unequal heights
     separation = math.hypot(xa[0] - xb[0], xa[1] - xb[1])
     return WheelGeometry((ra + rb) / 2.0, separation)

@@ -14,8 +14,10 @@ Subscribes: left_wheel_velocity_controller/command, right_wheel_velocity_control
   ~command_timeout seconds of simulated time is set to 0, as diff_drive_controller's
   cmd_vel_timeout: sim/command.py); cmd_vel (geometry_msgs/Twist: linear.x [m/s] and
   angular.z [rad/s] become both wheels' commands with the URDF's nominal wheel radius and
-  separation, sim/cmd_vel.py; a Twist with a non-finite field is dropped; under the same
-  timeout; the latest message of cmd_vel and the wheel topics is what a wheel gets).
+  separation, robot_description's read once at start-up (robotgeometry.robot_geometry;
+  ~robot_xacro's when there is none), sim/cmd_vel.py; a Twist with a non-finite field is
+  dropped; under the same timeout; the latest message of cmd_vel and the wheel topics is
+  what a wheel gets).
 Services: gazebo/reset_simulation (robot to the spawn pose, time back to 0),
   gazebo/reset_world (robot to the spawn pose, time goes on), gazebo/pause_physics,
   gazebo/unpause_physics (std_srvs/Empty); gazebo/set_model_state
@@ -47,8 +49,9 @@ from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.faults.schedule import Schedule, ScheduleError
 from apf_explorer.package import package_path
+from apf_explorer.robotgeometry import robot_geometry, urdf_geometry
 from apf_explorer.sim import faults as sim_faults
-from apf_explorer.sim.cmd_vel import GeometryError, twist_problem, wheel_geometry
+from apf_explorer.sim.cmd_vel import twist_problem
 from apf_explorer.sim.command import CommandTimeout
 from apf_explorer.paramschema import FrameId, Param, Schema
 from apf_explorer.sim.config import ENGINE_PARAMS, sim_config
@@ -180,13 +183,15 @@ class SimNode:
         from apf_explorer.sim.engine import Simulation
         from apf_explorer.sim.robot import render_xacro
         urdf = render_xacro(self.xacro_path, geometry)
-        # cmd_vel is converted with the nominal geometry (robot_state_publisher's URDF),
-        # as diff_drive_controller reads robot_description: true_wheel_* stay unknown
+        # the simulated robot must have the wheels; cmd_vel is converted with the
+        # nominal geometry of robot_description (robot_state_publisher's URDF), as
+        # diff_drive_controller reads it (true_wheel_* stay unknown), or of this nominal
+        # xacro when the simulator runs alone
         nominal = render_xacro(self.xacro_path) if geometry else urdf
-        try:
-            self.wheel_geometry = wheel_geometry(nominal)
-        except GeometryError as err:
-            raise UserError("%s: %s" % (self.xacro_path, err))
+        own = urdf_geometry(nominal, self.xacro_path)
+        self.wheel_geometry, origin = robot_geometry(rospy.get_param,
+                                                     fallback=(own, self.xacro_path))
+        rospy.loginfo("sim: cmd_vel with the %s", origin)
         import xml.etree.ElementTree as ET
         self.robot_name = ET.fromstring(nominal).get("name") or ""
         self.sim = Simulation(cfg, world, urdf, gui=self.gui)

@@ -1,4 +1,5 @@
-"""The robot in PyBullet: URDF rendering (xacro), loading, wheel actuation, link states.
+"""The robot in PyBullet: loading, wheel actuation, link states (the URDF rendered by
+:func:`apf_explorer.robotgeometry.render_xacro`, re-exported here).
 
 The URDF comes from urdf/robot.urdf.xacro rendered with the *true* wheel geometry (which
 may differ from the nominal one on purpose, to reproduce systematic odometry errors,
@@ -11,16 +12,10 @@ import tempfile
 
 import pybullet as pb
 
+from apf_explorer.robotgeometry import render_xacro  # noqa: F401 (re-exported)
 from apf_explorer.sim.cmd_vel import WHEEL_JOINTS
 
 FRAMELESS_MASS = 1e-4  # [kg] for links that carry no inertial in the URDF
-
-
-def render_xacro(path, mappings=None):
-    """URDF text of ``path`` rendered by the pip xacro with ``mappings`` (name -> value)."""
-    import xacro  # local: only the simulator and launch files need it
-    doc = xacro.process_file(path, mappings={k: str(v) for k, v in (mappings or {}).items()})
-    return doc.toxml()
 
 
 def links_without_inertial(urdf_text):
