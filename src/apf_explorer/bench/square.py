@@ -21,9 +21,8 @@ from apf_explorer.errors import ArgumentParser, UserError
 from apf_explorer.geometry import quaternion_yaw
 from apf_explorer.odometry import umbmark
 from apf_explorer.odometry.square import CCW, CW, SquarePath
+from apf_explorer.robotgeometry import NOMINAL
 from apf_explorer.testing.rosenv import RosEnv
-
-WHEEL_RADIUS, WHEEL_SEPARATION = 0.1, 0.4  # nominal, as config/odometry.yaml
 
 
 def pose2d(msg):
@@ -86,7 +85,7 @@ class SquareDriver:
             now = rospy.get_time()
             if now >= next_t:                  # 100 Hz in simulated time, like the controller
                 v, w = path.command(*pose2d(self.odom.last))
-                self.wheels.send(*unicycle_to_wheels(v, w, WHEEL_RADIUS, WHEEL_SEPARATION))
+                self.wheels.send(*unicycle_to_wheels(v, w, NOMINAL.radius, NOMINAL.separation))
                 next_t = now + 0.01
             if time.monotonic() > deadline:
                 raise UserError("square run did not finish within %.0f s wall" % wall_timeout)
@@ -145,9 +144,11 @@ def benchmark(args):
                          lockstep_topics="[/odom]")
         rospy.init_node("square_benchmark", anonymous=True, disable_signals=True)
         log("square benchmark: %d x %.1f m squares per direction; sim wheels: separation "
-            "%.4f m, radii L %.4f R %.4f m (nominal 0.4, 0.1); output in %s"
-            % (args.runs, args.side, args.true_separation or 0.4, args.true_left_radius or 0.1,
-               args.true_right_radius or 0.1, out))
+            "%.4f m, radii L %.4f R %.4f m (nominal %g, %g); output in %s"
+            % (args.runs, args.side, args.true_separation or NOMINAL.separation,
+               args.true_left_radius or NOMINAL.radius,
+               args.true_right_radius or NOMINAL.radius, NOMINAL.separation,
+               NOMINAL.radius, out))
         wall0 = time.monotonic()
         results, raw = [], {}
         for label, odometry in (("imu", "imu"), ("passive", "encoders")):
@@ -159,7 +160,7 @@ def benchmark(args):
         calibration = None
         if "passive" in raw:
             passive = dict(results)["passive"]
-            corr = umbmark.correction(passive, args.side, WHEEL_SEPARATION, exact=True)
+            corr = umbmark.correction(passive, args.side, NOMINAL.separation, exact=True)
             calibration = os.path.join(out, "calibration.yaml")
             umbmark.write_calibration_yaml(
                 calibration, corr.wheelbase_factor, corr.left_radius_factor,
@@ -178,9 +179,9 @@ def benchmark(args):
     print()
     print(text)
     summary = {"runs_per_direction": args.runs, "side_m": args.side,
-               "true_wheel_separation": args.true_separation or 0.4,
-               "true_left_wheel_radius": args.true_left_radius or 0.1,
-               "true_right_wheel_radius": args.true_right_radius or 0.1,
+               "true_wheel_separation": args.true_separation or NOMINAL.separation,
+               "true_left_wheel_radius": args.true_left_radius or NOMINAL.radius,
+               "true_right_wheel_radius": args.true_right_radius or NOMINAL.radius,
                "wall_time_s": time.monotonic() - wall0,
                "results": {label: r._asdict() for label, r in results},
                "return_errors": raw, "calibration_file": calibration}
@@ -200,11 +201,12 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=5, help="runs per direction (UMBmark: 5)")
     parser.add_argument("--side", type=float, default=4.0, help="side of the square [m]")
     parser.add_argument("--true-separation", type=float, default=0.42,
-                        help="the sim robot's true wheel separation [m] (0 = nominal 0.4)")
+                        help="the sim robot's true wheel separation [m] (0 = nominal %g)"
+                        % NOMINAL.separation)
     parser.add_argument("--true-left-radius", type=float, default=0.0995,
-                        help="true left wheel radius [m] (0 = nominal 0.1)")
+                        help="true left wheel radius [m] (0 = nominal %g)" % NOMINAL.radius)
     parser.add_argument("--true-right-radius", type=float, default=0.1005,
-                        help="true right wheel radius [m] (0 = nominal 0.1)")
+                        help="true right wheel radius [m] (0 = nominal %g)" % NOMINAL.radius)
     parser.add_argument("--modes", default="imu,passive",
                         help="comma-separated: imu, passive (passive adds the calibrated run)")
     parser.add_argument("--real-time-factor", type=float, default=2.0,
