@@ -24,44 +24,26 @@ a navigation profile (``profiles: {report: {...}}``) accepts the node's own para
 """
 import difflib
 import os
-import re
 import sys
 import xml.etree.ElementTree as ET
 
 import yaml
 
 from apf_explorer.errors import UserError
+from apf_explorer.launchdoc import substitute
 
 PACKAGE = "apf_explorer"
-_SUBST = re.compile(r"\$\((\w+)\s*([^)]*)\)")
 
 
 class ConfigError(UserError):
     """The overlay names a node or a parameter the launch does not have."""
 
 
-def _resolve(text, args, pkg_dir):
-    """Substitute ``$(find apf_explorer)`` and ``$(arg X)`` (X's default); None when
-    anything else (or an argument without a default) is left."""
-    unresolved = []
-
-    def sub(match):
-        kind, value = match.group(1), match.group(2).strip()
-        if kind == "find" and value == PACKAGE:
-            return pkg_dir
-        if kind == "arg" and args.get(value) is not None:
-            return args[value]
-        unresolved.append(match.group(0))
-        return ""
-    out = _SUBST.sub(sub, text)
-    return None if unresolved else out
-
-
 def _launch_args(root, pkg_dir):
     args = {}
     for arg in root.iter("arg"):
         default = arg.get("default", arg.get("value"))
-        args[arg.get("name")] = None if default is None else _resolve(default, args, pkg_dir)
+        args[arg.get("name")] = None if default is None else substitute(default, args, pkg_dir)
     return args
 
 
@@ -83,7 +65,7 @@ def _node_params(node, args, pkg_dir):
         elif child.tag == "rosparam":
             name = child.get("param") or child.get("ns")
             if child.get("command", "load") == "load" and child.get("file"):
-                path = _resolve(child.get("file"), args, pkg_dir)
+                path = substitute(child.get("file"), args, pkg_dir)
                 if path:
                     loaded = _yaml_keys(path)
                     if name:
@@ -111,7 +93,7 @@ def read_launch(path, pkg_dir, seen=None):
             params = nodes.setdefault(element.get("name"), {})
             params.update(_node_params(element, args, pkg_dir))
         elif element.tag == "include":
-            included = _resolve(element.get("file", ""), args, pkg_dir)
+            included = substitute(element.get("file", ""), args, pkg_dir)
             if included and os.path.isfile(included):
                 for name, params in read_launch(included, pkg_dir, seen).items():
                     nodes.setdefault(name, {}).update(params)

@@ -46,6 +46,7 @@ import threading
 import time
 
 from apf_explorer import terminal
+from apf_explorer.interfaces import Interface, publishes, subscribes
 from apf_explorer.jsonio import read_json, write_json
 from apf_explorer.package import package_path
 from apf_explorer.paramschema import Param, Schema
@@ -178,6 +179,20 @@ SCHEMA = Schema('mission_supervisor', 'config/supervisor.yaml', [
           "checked", above=0),
 ], doc="The mission's run folder, recorder, progress line, node watch and result "
        "(`apf_explorer.supervisor`).")
+
+
+INTERFACE = Interface('mission_supervisor', [
+    subscribes('mission/status', 'std_msgs/String', "shown on the progress line"),
+    subscribes('mission/result', 'std_msgs/String', "the outcome, checked against its "
+               "schema"),
+    subscribes('odom', 'nav_msgs/Odometry', "the distance driven (position read from the "
+               "bytes; asks for {odom_rate})"),
+    subscribes('sim/real_time_factor', 'std_msgs/Float64', "for the progress line"),
+    subscribes('sim/contacts', 'std_msgs/UInt32', "for the result"),
+    publishes('/mission/record_rates', 'std_msgs/String', "latched JSON {topic: Hz}: the "
+              "rates the recorder took its thinned topics at (in the bag; the report "
+              "compares with them)", rate='once', when='`record:=true`'),
+])
 
 
 @SCHEMA.document

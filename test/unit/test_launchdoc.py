@@ -62,30 +62,3 @@ def test_a_stale_page_is_reported(tmp_path, capsys):
     assert "not up to date" in capsys.readouterr().err
     assert launchdoc.main(["--markdown", "--out", str(stale)]) == 0
     assert launchdoc.main(["--check", "--out", str(stale)]) == 0
-
-
-def test_every_topic_and_service_of_the_readme_tables_is_named_in_the_code():
-    """No stale row: each name the README's topic and service tables give is written
-    somewhere in src/ or launch/ (as a full name, or as its last parts for the names a
-    node resolves in its namespace, e.g. 'paths/' + name, '~entropy')."""
-    text = open(os.path.join(ROOT, "README.md")).read()
-    section = text[text.index("### Topics"):text.index("### Parameters")]
-    names = set()
-    for line in section.splitlines():
-        if line.startswith("| `/"):
-            names |= set(re.findall(r"`(/[a-z_/]+)`", line.split("|")[1]))
-    sources = []
-    for top in ("src", "launch"):
-        for dirpath, _, files in os.walk(os.path.join(ROOT, top)):
-            for f in files:
-                if f.endswith((".py", ".launch", ".c")):
-                    sources.append(open(os.path.join(dirpath, f)).read())
-    code = "\n".join(sources)
-    assert len(names) > 30
-    missing = []
-    for name in sorted(names):
-        parts = name.strip("/").split("/")
-        candidates = {name, name.lstrip("/"), parts[-1], "~" + parts[-1]}
-        if not any(("'%s'" % c) in code or ('"%s"' % c) in code for c in candidates):
-            missing.append(name)
-    assert not missing, missing

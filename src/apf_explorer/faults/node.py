@@ -37,6 +37,7 @@ from apf_explorer import params
 from apf_explorer.errors import run_main
 from apf_explorer.faults.graph import node_pid
 from apf_explorer.faults.schedule import load
+from apf_explorer.interfaces import Interface, calls, publishes
 from apf_explorer.paramschema import Param, Schema
 from apf_explorer.simrate import SimTicker, TimeJumpedBack
 
@@ -54,6 +55,18 @@ SCHEMA = Schema('fault_injector', 'config/faults.yaml', [
     Param('xmlrpc_timeout', 2.0, float, 's, wall', "wait for a node's getPid answer "
           "(kill_node)", above=0),
 ], doc="The fault injector (`apf_explorer.faults.node`), only with `faults:=`.")
+
+
+INTERFACE = Interface('fault_injector', [
+    publishes('faults/schedule', 'std_msgs/String', "latched, the schedule as JSON: the "
+              "simulator and the odometry apply their windows themselves", rate='once'),
+    publishes('faults/active', 'std_msgs/String', "latched, the labels of the windows that "
+              "hold now (e.g. `scan_loss#1`), or `none`", rate='on change'),
+    publishes('faults/events', 'std_msgs/String', "latched, the last event: \"<t> <label> "
+              "<what was done>\"", rate='each event'),
+    calls('gazebo/reset_simulation', 'std_srvs/Empty', "a `reset_simulation` event",
+          when='a reset_simulation entry'),
+])
 
 
 @SCHEMA.document

@@ -48,6 +48,7 @@ from tf2_msgs.msg import TFMessage
 
 from apf_explorer import inputcheck, params
 from apf_explorer.errors import run_main
+from apf_explorer.interfaces import Interface, publishes, serves, subscribes
 from apf_explorer.mapping.grid import OccupancyGrid as Grid
 from apf_explorer.simrate import request_rates, synchronous_publisher
 from apf_explorer import rawmsg
@@ -225,6 +226,26 @@ def laser_geometry(transform, angle_min, angle_increment, count):
     dirs = (local @ rot.T)[:, :2]
     dirs /= np.linalg.norm(dirs, axis=1)[:, None]
     return np.array(translation[:2], dtype=np.float64), dirs
+
+
+_TF_IN = "`{odom_frame:v}` -> `{base_frame:v}` at each scan's stamp, the laser's mounting (read raw)"
+INTERFACE = Interface('slam_gmapping', [
+    subscribes('scan', 'sensor_msgs/LaserScan', "the lidar (only the processed scans are "
+               "read whole)"),
+    subscribes('/tf', 'tf2_msgs/TFMessage', _TF_IN + "; asks the odometry for {tf_rate}"),
+    subscribes('/tf_static', 'tf2_msgs/TFMessage', _TF_IN),
+    publishes('/tf', 'tf2_msgs/TFMessage', "`{map_frame:v}` -> `{odom_frame:v}`, the "
+              "scan matching's correction, stamped one period ahead",
+              rate='every {transform_publish_period}'),
+    publishes('map', 'nav_msgs/OccupancyGrid', "the occupancy grid (latched)",
+              rate='every {map_update_interval} while it changes'),
+    publishes('map_metadata', 'nav_msgs/MapMetaData', "its size, resolution and origin "
+              "(latched)", rate='with each map'),
+    publishes('~entropy', 'std_msgs/Float64', "the Gaussian entropy of the matched pose "
+              "(gmapping's `~entropy`; mapping/matcher.py)", rate='every matched scan'),
+    serves('dynamic_map', 'nav_msgs/GetMap', "the last published map (slam_gmapping's "
+           "service)"),
+])
 
 
 @SCHEMA.document

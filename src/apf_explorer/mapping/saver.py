@@ -20,6 +20,7 @@ import time
 
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.geometry import quaternion_yaw
+from apf_explorer.interfaces import Interface, subscribes
 from apf_explorer.mapping import mapfile
 
 PROG = 'map_saver'
@@ -28,6 +29,10 @@ USAGE = ("Usage: \n"
          "  map_saver [--occ <threshold_occupied>] [--free <threshold_free>] [-f <mapname>] "
          "[--timeout <seconds>] [ROS remapping args]")
 DEFAULT_TIMEOUT = 30.0   # [s] wall clock
+INTERFACE = Interface(PROG, [
+    subscribes('map', 'nav_msgs/OccupancyGrid', "the first map received is saved (the "
+               "latched one, if any)"),
+], doc="Run by hand, or by the mission supervisor at the end of a mission (`save_map`).")
 
 
 class UsageError(Exception):

@@ -75,6 +75,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import inputcheck, params, rawmsg
 from apf_explorer.errors import UserError, run_main
+from apf_explorer.interfaces import Interface, publishes, subscribes
 from apf_explorer.jsonio import write_json
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
@@ -467,6 +468,48 @@ def _yaw(q):
 
 def _color(r, g, b, a=1.0):
     return ColorRGBA(r, g, b, a)
+
+
+_WHEEL = "wheel speed command [rad/s], every controller cycle (0 while the stale-input stop holds)"
+_TF = "the laser's pose (once) and map -> odom with each /map (read raw)"
+INTERFACE = Interface('mobile_navigation_node', [
+    subscribes('odom', 'nav_msgs/Odometry', "the only localisation (read from the bytes; "
+               "asked at `odom_rate`, 0: every message)"),
+    subscribes('scan', 'sensor_msgs/LaserScan', "the APF's obstacles"),
+    subscribes(MARKERS_TOPIC, 'std_msgs/UInt32MultiArray', "every id listed counts; watched "
+               "for staleness like /odom and /scan"),
+    subscribes('map', 'nav_msgs/OccupancyGrid', "the grid of the global fallback (issue 14)",
+               when='`global_fallback`'),
+    subscribes('/tf', 'tf2_msgs/TFMessage', _TF + "; asks for {tf_rate}"),
+    subscribes('/tf_static', 'tf2_msgs/TFMessage', _TF),
+    publishes('left_wheel_velocity_controller/command', 'std_msgs/Float64', "the left " + _WHEEL,
+              rate='{controller_rate}'),
+    publishes('right_wheel_velocity_controller/command', 'std_msgs/Float64',
+              "the right " + _WHEEL, rate='{controller_rate}'),
+    publishes('mission/status', 'std_msgs/String', "latched, \"<state> room=<room>: "
+              "<detail>\" (states: navigation/mission.py's STATES), e.g. `explore room=room2: "
+              "exploring room2: turning 360 deg (step 1)`, `stopped room=room1: no /scan "
+              "for 0.3 s ...`; for people, never parsed", rate='on change'),
+    publishes('mission/result', 'std_msgs/String', "latched, the result record as JSON "
+              "(schema: navigation/result.py; the supervisor reads the outcome here)",
+              rate='once, at the end'),
+    publishes('navigation/setpoint', 'nav_msgs/Odometry', "pose = position setpoint, twist = "
+              "velocity setpoint (the simulator's lockstep waits on it)",
+              rate='{controller_rate}'),
+    publishes('navigation/tracking_error', 'std_msgs/Float64', "[m] the norm of report eq. "
+              "46 on point B", rate='{controller_rate}'),
+    publishes('navigation/scan_to_command_latency', 'std_msgs/Float64', "[s simulated] from "
+              "a scan's stamp to the wheel command computed from it (none while stopped)",
+              rate='{controller_rate}'),
+    publishes('navigation/apf_force', 'geometry_msgs/Vector3Stamped', "the total APF force "
+              "f_t [m/s^2] of each planner step, stamped with its time",
+              rate='{planner_rate}'),
+    publishes('navigation/markers', 'visualization_msgs/MarkerArray', "latched: goals (red "
+              "spheres, labelled), the current goal (orange), the APF force (blue arrow), "
+              "local minima (purple), the global path (green)", rate='{viz_rate}'),
+    publishes('navigation/odom_path', 'nav_msgs/Path', "latched, the odometry's path",
+              rate='every {path_every:v}th markers update'),
+])
 
 
 @SCHEMA.document

@@ -35,6 +35,7 @@ from apf_explorer import inputcheck, params, rawmsg
 from apf_explorer.errors import run_main
 from apf_explorer.faults.schedule import ODOMETRY_KINDS, Schedule, ScheduleError
 from apf_explorer.geometry import quaternion_yaw, wrap_angle
+from apf_explorer.interfaces import Interface, publishes, serves, subscribes
 from apf_explorer.simrate import SimTicker, TimeJumpedBack, synchronous_publisher
 from apf_explorer.odometry.integrator import YAW_SOURCES, OdometryIntegrator
 from apf_explorer.odometry.umbmark import FACTOR_MAX, FACTOR_MIN, load_calibration_yaml
@@ -123,6 +124,23 @@ def reset_pose_problem(x, y, yaw):
     bad = ["%s=%r" % (n, v) for n, v in (('x', x), ('y', y), ('yaw', yaw))
            if not math.isfinite(v)]
     return "not finite: %s" % ", ".join(bad) if bad else None
+
+
+INTERFACE = Interface('odometry', [
+    subscribes('diff_wheels/vel', 'std_msgs/Float32MultiArray', "the wheel encoders, "
+               "[left, right] [rad/s] (read from the bytes)"),
+    subscribes('imu', 'sensor_msgs/Imu', "the yaw source: only the orientation is read",
+               when='`yaw_source` imu'),
+    subscribes('faults/schedule', 'std_msgs/String', "the fault injector's schedule: no "
+               "odom and no tf during its odom_loss windows"),
+    publishes('odom', 'nav_msgs/Odometry', "the pose estimate (RK2, report eqs. 8-13): "
+              "pose in `{odom_frame:v}`, twist in `{base_frame:v}` (REP 105)", rate='{rate}'),
+    publishes('/tf', 'tf2_msgs/TFMessage', "`{odom_frame:v}` -> `{base_frame:v}`, the "
+              "stamp of /odom", rate='{rate}'),
+    serves('~reset_pose', 'apf_explorer/ResetPose', "the estimate put at (x [m], y [m], "
+           "yaw [rad]) in `{odom_frame:v}`, as told after a teleport (it does not follow one by "
+           "itself); a non-finite pose is refused"),
+])
 
 
 @SCHEMA.document

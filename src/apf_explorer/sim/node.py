@@ -46,6 +46,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from apf_explorer import params as P
 from apf_explorer.errors import UserError, run_main
 from apf_explorer.faults.schedule import Schedule, ScheduleError
+from apf_explorer.interfaces import Interface, publishes, serves, subscribes
 from apf_explorer.package import package_path
 from apf_explorer.sim import faults as sim_faults
 from apf_explorer.sim.cmd_vel import GeometryError, twist_problem, wheel_geometry
@@ -146,6 +147,70 @@ SCHEMA = Schema('sim', ('config/sim.yaml', 'config/controllers.yaml'), [
 ] + [p.grouped('engine') for p in ENGINE_PARAMS],
     doc="The simulator, standing in for Gazebo and its plugins (`apf_explorer.sim.node`); "
         "the engine's parameters are `apf_explorer.sim.config.ENGINE_PARAMS`.")
+
+_EMPTY = 'std_srvs/Empty'
+INTERFACE = Interface('sim', [
+    publishes('clock', 'rosgraph_msgs/Clock', "simulated time: the rate of the loops that "
+              "wake on it (the navigation's planner and controller); every subscriber gets "
+              "every tick", rate='{clock_rate}'),
+    publishes('sim/coarse_clock', 'rosgraph_msgs/Clock', "the same time for the nodes that "
+              "need no more (mission.launch remaps their /clock to it)",
+              rate='{coarse_clock_rate}'),
+    publishes('sim/fine_clock', 'rosgraph_msgs/Clock', "the same time for the 200 Hz "
+              "odometry (odometry.launch `clock_topic`)", rate='{fine_clock_rate}'),
+    publishes('diff_wheels/vel', 'std_msgs/Float32MultiArray', "the wheel encoders: "
+              "[left, right] [rad/s]", rate='{encoder_rate}'),
+    publishes('joint_states', 'sensor_msgs/JointState', "the wheel joints (angle, speed, "
+              "torque)", rate='{joint_states_rate}'),
+    publishes('scan', 'sensor_msgs/LaserScan', "the lidar, frame `hokuyo`: {lidar_samples:v} "
+              "rays over {lidar_angle_min:v}..{lidar_angle_max}, {lidar_range_min:v}.."
+              "{lidar_range_max}, noise sd {lidar_noise_sd}; `inf` = no hit",
+              rate='{scan_rate}'),
+    publishes('imu', 'sensor_msgs/Imu', "frame `imu`: orientation (the odometry's yaw), "
+              "angular velocity, linear acceleration as specific force (+9.81 z at rest)",
+              rate='{imu_rate}'),
+    publishes('camera/rgb/image_raw', 'sensor_msgs/Image', "the camera, rgb8 "
+              "{camera_width:v} x {camera_height:v}, hfov {camera_hfov}, frame "
+              "`camera_link_optical`; rendered only while someone subscribes",
+              rate='{camera_rate}'),
+    publishes('camera/rgb/camera_info', 'sensor_msgs/CameraInfo', "its intrinsics "
+              "(plumb_bob, no distortion), with each frame", rate='{camera_rate}'),
+    publishes('camera/depth/image_raw', 'sensor_msgs/Image', "depth, 32FC1 [m], the same "
+              "camera; rendered only while someone subscribes", rate='{camera_rate}'),
+    publishes('ground_truth/odom', 'nav_msgs/Odometry', "the true pose (as Gazebo's p3d), "
+              "`{world_frame:v}` -> `{base_frame:v}`, twist in the child frame; for analysis and "
+              "tests only", rate='{ground_truth_rate}'),
+    publishes('sim/contacts', 'std_msgs/UInt32', "running count of contacts between the "
+              "robot and anything but the ground", rate='{contacts_rate}'),
+    publishes('sim/real_time_factor', 'std_msgs/Float64', "simulated over wall time of the "
+              "last simulated second", rate='1 Hz'),
+    publishes('sim/world_markers', 'visualization_msgs/MarkerArray', "the world for rviz: "
+              "walls, cylinders, the marker plates with their ids", rate='latched, once'),
+    subscribes('left_wheel_velocity_controller/command', 'std_msgs/Float64', "the left "
+               "wheel's speed command [rad/s] (non-finite: dropped; none for "
+               "{command_timeout}: 0)"),
+    subscribes('right_wheel_velocity_controller/command', 'std_msgs/Float64', "the right "
+               "wheel's, the same way"),
+    subscribes('cmd_vel', 'geometry_msgs/Twist', "from you or a teleop tool: linear.x "
+               "[m/s] and angular.z [rad/s] become the wheel commands with the URDF's "
+               "wheel radius and separation (sim/cmd_vel.py); a Twist with a NaN or inf is "
+               "dropped; none for {command_timeout}: the wheels stop; whichever came last of "
+               "it and a wheel topic drives a wheel"),
+    subscribes('faults/schedule', 'std_msgs/String', "the fault injector's schedule "
+               "(latched JSON): its scan_loss, lidar_noise, imu_drift and wheel_slip windows "
+               "(sim/faults.py)"),
+    subscribes(None, 'any', "lockstep: simulated time waits while one's header stamp lags "
+               "by more than `lockstep_slack`", names_from='lockstep_topics'),
+    serves('gazebo/reset_simulation', _EMPTY, "robot back to the spawn pose, simulated "
+           "time back to 0"),
+    serves('gazebo/reset_world', _EMPTY, "robot back to the spawn pose at rest; time goes "
+           "on"),
+    serves('gazebo/pause_physics', _EMPTY, "stop simulated time"),
+    serves('gazebo/unpause_physics', _EMPTY, "restart simulated time"),
+    serves('gazebo/set_model_state', 'apf_explorer/SetModelState', "the robot put at a "
+           "planar pose, at rest; time goes on; gazebo_msgs/SetModelState's fields "
+           "(`msg/ModelState.msg`), refusals in `status_message` (sim/placement.py)"),
+], sim_time=False, doc="It keeps its own time (it publishes /clock).")
 
 
 @SCHEMA.document

@@ -40,6 +40,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params
 from apf_explorer.errors import run_main
+from apf_explorer.interfaces import Interface, publishes, subscribes
 from apf_explorer.paramschema import OptionalFrameId, Param, Schema
 from apf_explorer.simrate import synchronous_publisher
 from apf_explorer.vision.detector import (DEFAULT_DICTIONARY, DETECTOR_PARAMS,
@@ -123,6 +124,27 @@ class Stats:
                 % (self.frames, self.with_markers, 1e3 * self.latency_sum / n,
                    1e3 * self.latency_max, 1e3 * self.arrival_sum / n, 1e3 * self.arrival_max,
                    1e3 * self.cpu_sum / n, 1e3 * self.cpu_max))
+
+
+_TF = "transforms the poses to `reference_frame` (tf2_ros.TransformListener)"
+INTERFACE = Interface('aruco_marker_publisher', [
+    subscribes('image', 'sensor_msgs/Image', "the camera image (rgb8, bgr8, rgba8, bgra8, "
+               "mono8, 8UC1, 8UC3, 8UC4, mono16, 16UC1); not processed at all while no "
+               "output has a subscriber"),
+    subscribes('camera_info', 'sensor_msgs/CameraInfo', "the intrinsics (P, or K and D)"),
+    subscribes('/tf', 'tf2_msgs/TFMessage', _TF, when='`reference_frame` set'),
+    subscribes('/tf_static', 'tf2_msgs/TFMessage', _TF, when='`reference_frame` set'),
+    publishes('~markers_list', 'std_msgs/UInt32MultiArray', "the ids seen, sorted; empty "
+              "when none (aruco_ros's semantics; the navigation watches it for staleness)",
+              rate='every processed frame'),
+    publishes('~markers', 'visualization_msgs/MarkerArray', "per detection a label 'ArUco "
+              "<id>' (0.3 m in front of the face) and a green cube at the marker's pose, "
+              "in the camera frame or `reference_frame`", rate='frames with a marker'),
+    publishes('~result', 'sensor_msgs/Image', "the image with outlines, ids and axes (rgb8); "
+              "drawn only while subscribed", rate='every processed frame'),
+    publishes('~debug', 'sensor_msgs/Image', "the first adaptive-threshold image (mono8); "
+              "only while subscribed", rate='every processed frame'),
+])
 
 
 @SCHEMA.document

@@ -13,6 +13,7 @@ import math
 import threading
 
 from apf_explorer.geometry import quaternion_yaw, wrap_angle
+from apf_explorer.interfaces import Interface, publishes, subscribes
 from apf_explorer.paramschema import Param, Schema
 
 
@@ -50,6 +51,21 @@ SCHEMA = Schema("path_publisher", "config/paths.yaml", [
           above=0),
     Param("min_turn", 0.2, float, "rad", "... or turned this much", above=0),
 ], doc="Odometry and ground-truth paths for rviz (`apf_explorer.viz.paths`).")
+
+
+_WATCHED = "only while its path has a subscriber (read from the bytes)"
+INTERFACE = Interface('path_publisher', [
+    publishes('paths/odom', 'nav_msgs/Path', "latched, the odometry's path (odom frame) "
+              "for rviz, since its first subscriber came; only while someone subscribes",
+              rate='{rate}', built="'paths/' + each key of `_topics`"),
+    publishes('paths/ground_truth', 'nav_msgs/Path', "latched, the ground truth's path "
+              "(the simulator's world frame), the same way", rate='{rate}',
+              built="'paths/' + each key of `_topics`"),
+    subscribes('odom', 'nav_msgs/Odometry', "the odometry, " + _WATCHED,
+               built="each value of `_topics`"),
+    subscribes('ground_truth/odom', 'nav_msgs/Odometry', "the ground truth, " + _WATCHED,
+               built="each value of `_topics`"),
+])
 
 
 @SCHEMA.document
