@@ -76,3 +76,22 @@ def test_the_time_panel_spans_the_bottom_and_the_rest_stay_left():
     # the left and its width squeezes the 3D view
     assert _dock_areas(geometry["QMainWindow State"]) == {
         0: ["ArUco result", "Displays", "Views"], 3: ["Time"]}
+
+
+def test_the_readme_names_every_display_with_the_topic_it_shows():
+    """README 'What you see': one bullet per display (a bullet may name two), in
+    italics as rviz/mission.rviz names it, with the topics that display listens to."""
+    import re
+    text = open(os.path.join(ROOT, "README.md")).read()
+    section = text[text.index("## What you see"):text.index("## Using it by hand")]
+    displays = _displays()
+    named = set()
+    for bullet in re.findall(r"^- (.*?)(?=^- |^\n|\Z)", section, re.M | re.S):
+        names = set(re.findall(r"\*([A-Z][\w -]*?)\*", bullet)) - {"Time"}
+        assert names <= set(displays), sorted(names - set(displays))
+        topics = set(re.findall(r"`(/[a-z_/]+)`", bullet))
+        shown = {displays[n].get("Topic") or displays[n].get("Marker Topic")
+                 or displays[n].get("Image Topic") for n in names} - {None}
+        assert topics == shown, (sorted(names), sorted(topics), sorted(shown))
+        named |= names
+    assert named == {n for n, d in displays.items() if n != "Grid"}
