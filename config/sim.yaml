@@ -110,3 +110,4 @@ wheel_friction: 1.0        # lateral friction coefficient of the driven wheels
 # it: the wheels slipped)
 caster_stiffness: 20000.0  # [N/m] soft caster contacts' stiffness
 caster_damping: 500.0      # [N s/m] soft caster contacts' damping
+merge_fixed_links: true    # lump the URDF's fixed-joint links into their parents, as Gazebo does (the body, two wheels and two swivel casters; false: nine links)

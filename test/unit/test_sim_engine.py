@@ -182,3 +182,59 @@ def test_weight_rests_on_the_wheels_and_the_robot_stops(tmp_path, urdf):
         assert sim.ground_truth()[0][0] == pytest.approx(encoder, abs=0.005)  # no slip
     finally:
         sim.close()
+
+
+def _drive(sim, steps, command):
+    sim.set_command(*command)
+    for _ in range(steps):
+        sim.step()
+
+
+def test_lumped_fixed_links_keep_their_frames_and_the_robot_its_motion(tmp_path, urdf):
+    """merge_fixed_links (Gazebo's lumping of fixed joints): the chassis, lidar, camera,
+    optical frame and IMU are lumped into the body, the casters and wheels stay links;
+    every link's pose, the IMU's velocity and the ground truth agree with the nine-link
+    robot's at rest, after a drive and after a teleport; the mass is the same."""
+    import numpy as np
+    states = {}
+    for merge in (False, True):
+        (tmp_path / str(merge)).mkdir()
+        sim = make_sim(tmp_path / str(merge), urdf, wall_face_x=20.0, merge_fixed_links=merge)
+        try:
+            robot = sim.robot
+            if merge:
+                assert sorted(robot.lumped) == ["camera", "camera_link_optical", "chassis",
+                                                "hokuyo", "imu"]
+                assert sorted(robot.link_index) == ["back_caster", "front_caster",
+                                                    "left_wheel", "right_wheel",
+                                                    "robot_footprint"]
+            else:
+                assert not robot.lumped
+            out = {"mass": robot.total_mass}
+            for _ in range(300):
+                sim.step()
+            for name in ("robot_footprint", "chassis", "hokuyo", "camera", "imu",
+                         "camera_link_optical", "front_caster", "left_wheel"):
+                out["rest_" + name] = np.r_[robot.link_state(name)[0], robot.link_state(name)[1]]
+            _drive(sim, 1500, (4.0, 6.0))      # an arc: turning and driving
+            pos, quat, lin, ang = robot.link_state("imu", velocity=True)
+            out["imu"] = np.r_[pos, quat, lin, ang]
+            gt = sim.ground_truth()
+            out["truth"] = np.r_[gt[0], gt[1], gt[2], gt[3]]
+            sim.place(3.0, -1.0, 2.0)
+            out["placed"] = np.r_[sim.ground_truth()[0], sim.ground_truth()[1]]
+            states[merge] = out
+        finally:
+            sim.close()
+    nine, lumped = states[False], states[True]
+    assert lumped["mass"] == pytest.approx(nine["mass"], rel=1e-9)
+    for key in nine:
+        if key.startswith("rest_") or key == "placed":
+            assert lumped[key] == pytest.approx(nine[key], abs=5e-4), key
+    # after 1.5 s of driving the two models have moved the same within a centimetre
+    assert lumped["truth"][:3] == pytest.approx(nine["truth"][:3], abs=0.01)
+    assert lumped["imu"][7:] == pytest.approx(nine["imu"][7:], abs=0.02)   # velocities
+    # the IMU's velocity is its point's, not the body's centre of mass: v + w x r
+    assert lumped["imu"][7:10] == pytest.approx(
+        lumped["truth"][7:10] + np.cross(lumped["truth"][10:], lumped["imu"][:3]
+                                         - lumped["truth"][:3]), abs=1e-6)

@@ -50,6 +50,9 @@ ENGINE_PARAMS = (
           minimum=0.0),
     Param('caster_damping', 500.0, float, 'N s/m', "soft caster contacts' damping",
           minimum=0.0),
+    Param('merge_fixed_links', True, bool, '', "lump the URDF's fixed-joint links into "
+          "their parents, as Gazebo does (the body, two wheels and two swivel casters; false: "
+          "nine links)"),
     # the wheel velocity PIDs (config/controllers.yaml)
     Param('wheel_pid/p', 100.0, float, 'N m / (rad/s)', "proportional gain", minimum=0.0),
     Param('wheel_pid/i', 0.01, float, 'N m / rad', "integral gain", minimum=0.0),

@@ -34,7 +34,8 @@ class Simulation:
         self.robot = PyBulletRobot(self.client, urdf_text, self._spawn_position(),
                                    config.spawn_yaw, config.wheel_friction,
                                    caster_stiffness=config.caster_stiffness,
-                                   caster_damping=config.caster_damping)
+                                   caster_damping=config.caster_damping,
+                                   merge_fixed_links=config.merge_fixed_links)
         # the nominal radius (robotgeometry, the URDF's), also with a true_* geometry
         radius = NOMINAL.radius
         inertia = config.effective_inertia or (
