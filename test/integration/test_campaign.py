@@ -1,6 +1,7 @@
 """Integration (issue 18): campaigns on Dask distributed, with whole short missions
-(marker 582 in room 1: in rooms.world and in generated world 3, where it is read
-sooner).
+(marker 582 in room 1: in test/integration/data/tiny.world, a one-room world whose
+mission takes ~8 s simulated, and in generated world 3, where it is read on entering
+room 1, ~25 s of wall time: long enough to kill a worker in mid-mission).
 
 - a small campaign (2 worlds x 2 parameter sets of the APF's k_a) on a LocalCluster of
   2 workers: every run done and scored, each with its own overlay, its row in the table
@@ -27,7 +28,7 @@ from apf_explorer.campaign.task import RUN_ENV, SESSION_ENV
 from apf_explorer.testing.rosenv import process_alive, processes_with_env, wait_gone
 
 PKG = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-ROOMS = os.path.join(PKG, "worlds", "rooms.world")
+TINY = os.path.join(PKG, "test", "integration", "data", "tiny.world")
 WAIT = 600.0          # [s wall] a whole campaign, generous: the machine is shared
 SHORT_WORLD = 3       # generated world seed: 582 is read on entering room 1 (~21 s sim)
 
@@ -109,12 +110,12 @@ worlds:
 parameters:
   grid:
     mobile_navigation_node: {k_a: [1.5, 1.7]}
-""" % (ROOMS, SHORT_WORLD))
+""" % (TINY, SHORT_WORLD))
     out = str(tmp_path / "out")
     proc = start_runner(campaign, out, "--workers", "2")
     assert finish(proc) == 0, runner_output(proc)[-3000:]
     store = Store(out)
-    names = ["rooms_p0", "rooms_p1", "gen_s3_p0", "gen_s3_p1"]
+    names = ["tiny_p0", "tiny_p1", "gen_s3_p0", "gen_s3_p1"]
     records = {n: store.record(n) for n in names}
     for name, rec in records.items():
         assert rec["status"] == "done" and rec["attempt"] == 1, (name, rec.get("error"))
@@ -183,34 +184,34 @@ def test_an_interrupted_campaign_resumes_without_running_finished_missions(tmp_p
 name: resume
 markers: [582]
 worlds:
-  - generated: {seeds: [%d]}
+  - file: %s
 parameters:
   sets:
     - {}
     - {mobile_navigation_node: {k_a: 1.6}}
-""" % SHORT_WORLD)
+""" % TINY)
     out = str(tmp_path / "out")
     store = Store(out)
     proc = start_runner(campaign, out, "--workers", "1")
-    wait_for(lambda: store.finished("gen_s3_p0"), WAIT, "the first run to finish", proc)
-    session = session_of(store, "gen_s3_p0")
-    wait_for(lambda: mission_running("%s:gen_s3_p1" % session), 180,
+    wait_for(lambda: store.finished("tiny_p0"), WAIT, "the first run to finish", proc)
+    session = session_of(store, "tiny_p0")
+    wait_for(lambda: mission_running("%s:tiny_p1" % session), 180,
              "the second mission to run", proc)
-    first = store.record("gen_s3_p0")
+    first = store.record("tiny_p0")
     os.killpg(proc.pid, signal.SIGINT)             # Ctrl-C in the runner's terminal
     assert finish(proc, 120) == 130, runner_output(proc)[-3000:]
     nothing_left(session)
-    assert not store.finished("gen_s3_p1")
+    assert not store.finished("tiny_p1")
     # run again: only the interrupted run
     proc = start_runner(campaign, out, "--workers", "1")
     assert finish(proc) == 0, runner_output(proc)[-3000:]
     assert "1 done before, 1 to run" in runner_output(proc)
-    assert store.record("gen_s3_p0") == first           # not run again
-    assert [e["event"] for e in store.attempts("gen_s3_p0")] == ["start", "end"]
-    second = store.record("gen_s3_p1")
+    assert store.record("tiny_p0") == first           # not run again
+    assert [e["event"] for e in store.attempts("tiny_p0")] == ["start", "end"]
+    second = store.record("tiny_p1")
     assert second["status"] == "done" and second["success"], second["failures"]
     assert second["session"] != session
     rows = store.table()
-    assert rows[0]["run"] == "gen_s3_p0" and rows[-1]["run"] == "gen_s3_p1"
-    assert rows[-1]["status"] == "done" and sum(r["run"] == "gen_s3_p0" for r in rows) == 1
+    assert rows[0]["run"] == "tiny_p0" and rows[-1]["run"] == "tiny_p1"
+    assert rows[-1]["status"] == "done" and sum(r["run"] == "tiny_p0" for r in rows) == 1
     nothing_left(second["session"])

@@ -3,11 +3,13 @@ the ArUco node, mapping, navigation, supervisor), headless, as fast as possible
 (real_time_factor 0) with the launch file's default lockstep on /odom and
 /navigation/setpoint, each on its own simulator:
 
-- for each of 582, 26 and 8 (issue 5): the right id read in the right room after the
-  rooms before it, back at base (ground truth within 0.5 m of the origin at the end),
-  /sim/contacts unchanged over the mission;
+- for 582 and 8 (issue 5; the first room and the last): the right id read in the right
+  room after the rooms before it, back at base (ground truth within 0.5 m of the origin
+  at the end), /sim/contacts unchanged over the mission;
 - an id that is not in the world (99): outcome not_found after all three rooms, back at
-  base, no contact;
+  base, no contact, every room's own id (582, 26, 8) read on the way: room 2's reading,
+  which a mission for 26 would stop on, is held here (a mission that stops in a middle
+  room takes the same found-and-home path as 582's and 8's);
 - the 582 run also records (record:=true) and must leave a complete run folder: result,
   bag, map, report with its figures.
 
@@ -29,7 +31,8 @@ BASE_TOLERANCE = 0.5        # [m] issue 5: ground truth this close to the origin
 ROOMS = ['room1', 'room2', 'room3']
 # (marker id, room it is in, simulated-time limit [s]); measured (bench/mission): 582
 # ~45 s, 26 ~125 s, 8 ~170 s; 99 explores all three rooms, ~200 s
-CASES = [(582, 'room1', 150.0), (26, 'room2', 300.0), (8, 'room3', 400.0)]
+CASES = [(582, 'room1', 150.0), (8, 'room3', 400.0)]
+ROOM_IDS = {'room1': 582, 'room2': 26, 'room3': 8}
 ABSENT_ID, ABSENT_LIMIT = 99, 500.0
 WALL_PER_SIM = 8.0          # [s wall per s simulated] timeout only (RTF 0.125)
 WALL_STARTUP = 300.0        # [s wall] start-up, map saving, bag analysis
@@ -127,4 +130,5 @@ def test_absent_id_is_not_found_after_all_rooms_and_back_at_base(ros_env, tmp_pa
     assert r['outcome'] == 'not_found', r
     assert r['found_in_room'] is None and r['rooms_visited'] == ROOMS, r
     assert ABSENT_ID not in r['ids_seen']
+    assert set(ROOM_IDS.values()) <= set(r['ids_seen']), r['ids_seen']
     check_back_at_base_without_contact(run, ABSENT_LIMIT)
