@@ -105,6 +105,17 @@ class SimRate:
         self.period = int(1e9 / hz)
         self.last = _now_ns()
 
+    @property
+    def tick(self):
+        """[s] simulated time of the cycle the last :meth:`sleep` woke for (before any,
+        the time the rate was made): a whole number of periods after the first, also when
+        the clock had moved on by the time the loop ran (the simulator runs ahead within
+        its lockstep slack); only a reset after two periods late starts a new grid, at the
+        time of that call. A loop that stamps its cycles with it sends one stamp a tick:
+        stamped with the clock as it reads, a cycle that ran late and the one after it
+        shared a stamp and the tick between had none."""
+        return self.last * 1e-9
+
     def sleep(self):
         cond = rospy.rostime.get_rostime_cond()
         curr = now = _now_ns()

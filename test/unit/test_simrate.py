@@ -201,6 +201,27 @@ def test_sim_rate_wakes_when_rospy_rate_does(sim_clock, monkeypatch):
             assert ours[6] == 3095000000
 
 
+def test_sim_rate_tick_is_the_grid_the_loop_woke_for(sim_clock, monkeypatch):
+    """A cycle that runs late (the clock has moved on) keeps its tick: the ticks are
+    3.00, 3.01, 3.02, ... whatever the clock read after each sleep, until a cycle two
+    periods late starts a new grid at its own time."""
+    monkeypatch.setattr(rospy.rostime, "get_rostime_cond", lambda: _ClockCond(1000000))
+    set_sim_time(rospy.Time(nsecs=3000000000))
+    rate = SimRate(100.0)
+    ticks, clocks = [rate.tick], []
+    for w in [2000000, 15000000, 1000000, 1000000, 35000000, 3000000]:
+        t = rospy.rostime.get_rostime()
+        set_sim_time(rospy.Time(nsecs=t.secs * 1000000000 + t.nsecs + w))
+        rate.sleep()
+        ticks.append(rate.tick)
+        clocks.append(rospy.get_time())
+    assert ticks[:5] == pytest.approx([3.0, 3.01, 3.02, 3.03, 3.04], abs=1e-9)
+    assert clocks[1] == pytest.approx(3.025)     # the clock read 3.025 for tick 3.02
+    assert len(set(ticks)) == len(ticks)         # no stamp twice
+    # 35 ms of work from 3.04: three periods late, a new grid from 3.075
+    assert ticks[5:] == pytest.approx([3.075, 3.085], abs=1e-9)
+
+
 def test_sim_rate_raises_as_rospy_when_time_moves_back(sim_clock, monkeypatch):
     class Back(_ClockCond):
         def wait(self, timeout=None):

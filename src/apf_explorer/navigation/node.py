@@ -788,7 +788,7 @@ class NavigationNode(object):
         self._publish_goals()
         self._wall_start = time.monotonic()
         while not rospy.is_shutdown() and not self._finished.is_set():
-            now = rospy.get_time()
+            now = rate.tick        # the cycle's own tick (SimRate.tick), not the clock's
             if last_t is not None and now < last_t:
                 # ended at the old time line's last instant (sim_time_s stays >= 0)
                 self.mission.abort(last_t, "simulated time moved backwards (%.3f -> %.3f s)"
@@ -865,7 +865,7 @@ class NavigationNode(object):
                               "%.3f s simulated: going on without waiting for it"
                               % (" and ".join(self.catchup.last_given_up),
                                  self.catchup.wall_limit, rospy.get_time()))
-            now = rospy.get_time()
+            now = rate.tick        # the cycle's own tick: one setpoint stamp a tick
             dt = nominal if last_t is None else min(max(now - last_t, 0.0), 5.0 * nominal)
             last_t = now
             with self._lock:
@@ -874,8 +874,8 @@ class NavigationNode(object):
                 out = control_cycle(now, dt, self.watch, self.controller, command, odom[1:4])
                 stale = self.watch.stale_input
             self._wheels(out.w_left, out.w_right)
-            if out.latency is not None:
-                self.p_latency.publish(Float64(out.latency))
+            if out.latency is not None:   # to the command as sent, on the clock
+                self.p_latency.publish(Float64(out.latency + rospy.get_time() - now))
             if out.event == 'stop':
                 rospy.logwarn("navigation: no fresh %s for %.1f s (simulated): wheels stopped"
                               % (stale, self.stale))
