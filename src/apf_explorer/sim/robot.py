@@ -166,9 +166,6 @@ class PyBulletRobot:
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         if merge_fixed_links:
             flags |= pb.URDF_MERGE_FIXED_LINKS
-        # the base's frame in its inertial frame: PyBullet's base pose is its centre of
-        # mass, which with lumped links is not the base link's origin
-        self._com_to_link = None
         try:
             with _Quiet():
                 self.body = pb.loadURDF(self._urdf_path, position,
@@ -185,10 +182,14 @@ class PyBulletRobot:
             self.link_index[info[12].decode()] = j
         #: lumped links: name -> (link it was lumped into, xyz, quaternion in that frame)
         self.lumped = fixed_frames(text, set(self.link_index)) if merge_fixed_links else {}
+        # the base link's frame against its inertial frame: PyBullet's base pose is its
+        # centre of mass, which with lumped links is not the base link's origin (None:
+        # the same frame)
         dyn = pb.getDynamicsInfo(self.body, -1, physicsClientId=client)
+        self._link_to_com = self._com_to_link = None
         if any(abs(v) > 0.0 for v in dyn[3]) or tuple(dyn[4]) != (0.0, 0.0, 0.0, 1.0):
-            self._com_to_link = pb.invertTransform(dyn[3], dyn[4])
             self._link_to_com = (tuple(dyn[3]), tuple(dyn[4]))
+            self._com_to_link = pb.invertTransform(dyn[3], dyn[4])
 
         missing = [n for n in WHEEL_JOINTS if n not in self.joint_index]
         if missing:
@@ -197,7 +198,6 @@ class PyBulletRobot:
         if self._com_to_link is not None:     # loaded with its centre of mass at position
             self.reset(position, yaw)
         for link in range(-1, pb.getNumJoints(self.body, physicsClientId=client)):
-            mass = pb.getDynamicsInfo(self.body, link, physicsClientId=client)[0]
             if link in self.wheels:
                 pb.changeDynamics(self.body, link, lateralFriction=wheel_friction,
                                   rollingFriction=0.0, spinningFriction=0.0,
@@ -249,10 +249,10 @@ class PyBulletRobot:
         """World pose (and velocity if asked) of a link's frame."""
         if name in self.lumped:
             parent, xyz, q = self.lumped[name]
-            ppos, pquat, lin, ang = self.link_state(parent, velocity=True)
-            pos, quat = pb.multiplyTransforms(ppos, pquat, xyz, q)
+            st = self.link_state(parent, velocity=velocity)
+            pos, quat = pb.multiplyTransforms(st[0], st[1], xyz, q)
             if velocity:
-                return pos, quat, _point_velocity(lin, ang, ppos, pos), ang
+                return pos, quat, _point_velocity(st[2], st[3], st[0], pos), st[3]
             return pos, quat
         idx = self.link_index[name]
         if idx == -1:
