@@ -68,6 +68,8 @@ def run_demo(real_time_factor, world):
         if world:
             launch_args["world"] = world
         launch = env.launch("sim.launch", **launch_args)
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("apf_demo", anonymous=True, disable_signals=True)
         logs = {topic: TopicLog(topic, _msg_class(kind),
                                 queue_size=None if topic == "/diff_wheels/vel" else 200)
@@ -178,6 +180,8 @@ def _mission_launch(marker_id, real_time_factor, world, run_dir, wall_timeout):
         launch = env.launch("mission.launch", log_name="mission.log", **args)
         print("demo: mission for marker %s, run folder %s" % (marker_id, run_dir))
         print("demo: log %s" % launch.log_path)
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("apf_demo", anonymous=True, disable_signals=True)
         status = TopicLog("/mission/status", String, keep=False)
         deadline = time.monotonic() + wall_timeout

@@ -581,6 +581,8 @@ def main():
 
     def _main():
         import rospy
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("mission_supervisor")
         sup = Supervisor()
         try:

@@ -13,6 +13,8 @@ def ros_env(tmp_path_factory):
     env = RosEnv(log_dir=str(tmp_path_factory.mktemp("ros")))
     env.start()
     import rospy
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node("apf_integration_test", anonymous=True, disable_signals=True)
     yield env
     rospy.signal_shutdown("tests done")

@@ -28,6 +28,8 @@ from kinematic_world import Geometry, visible_markers  # noqa: E402
 
 
 def main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node('aruco_marker_publisher')
     world = rospy.get_param('~world')
     read_range = float(rospy.get_param('~read_range', 2.5))

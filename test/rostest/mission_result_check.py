@@ -27,5 +27,7 @@ class MissionResult(unittest.TestCase):
 
 
 if __name__ == '__main__':
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node('mission_result_check')
     rostest.rosrun('apf_explorer', 'mission_result_check', MissionResult)

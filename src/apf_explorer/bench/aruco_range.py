@@ -382,6 +382,8 @@ def part_ros(args):
 
     view = dict(x="7.5", y="%.3f" % (-9.9 + ROS_VIEW_DISTANCE + 0.2), yaw=str(-math.pi / 2))
     with RosEnv() as env:
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("aruco_range_bench", anonymous=True, disable_signals=True)
         sim = env.launch("sim.launch", log_name="sim.log", real_time_factor="1", **view)
         wheels = WheelCommander()

@@ -84,6 +84,8 @@ def main(argv=None):
     env = RosEnv()
     env.start()
     try:
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("apf_connections", anonymous=True, disable_signals=True)
         for k in range(args.launches):
             launch = env.launch("sim.launch", log_name="sim_%d.log" % k,

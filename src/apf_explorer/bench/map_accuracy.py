@@ -342,6 +342,8 @@ def main():
         # starved odometry node does not stamp its poses late
         sim = env.launch("sim.launch", log_name="sim.log", world=world, real_time_factor="0",
                          lockstep_topics="[/odom]")
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("map_accuracy", anonymous=True, disable_signals=True)
         wheels = WheelCommander()
         wait_until(lambda: sim.poll() is not None or (rospy.get_time() > 0.2 and wheels.connected()),

@@ -519,6 +519,8 @@ class StackRun:
         from apf_explorer.testing.rosenv import RosEnv
         self.env = RosEnv(log_dir=self.log_dir)
         self.env.start()
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("perf_bench", anonymous=True, disable_signals=True,
                         disable_rostime=True)
         self._clock_sub = rospy.Subscriber(self.clock_topic, rospy.AnyMsg, self._on_clock,

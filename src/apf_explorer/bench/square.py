@@ -142,6 +142,8 @@ def benchmark(args):
         sim = env.launch("sim.launch", world=os.path.join(PKG_DIR, "worlds", "empty.world"),
                          real_time_factor=str(args.real_time_factor), sim_overlay=overlay,
                          lockstep_topics="[/odom]")
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("square_benchmark", anonymous=True, disable_signals=True)
         log("square benchmark: %d x %.1f m squares per direction; sim wheels: separation "
             "%.4f m, radii L %.4f R %.4f m (nominal %g, %g); output in %s"

@@ -149,6 +149,8 @@ class FaultInjector(object):
 
 
 def _main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node(PROG)
     FaultInjector().spin()
     return 0

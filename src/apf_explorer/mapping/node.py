@@ -530,6 +530,8 @@ class SlamGmapping(object):
 
 
 def _main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node(PROG)
     node = SlamGmapping()
     rospy.on_shutdown(lambda: rospy.loginfo(node.shutdown_summary()))

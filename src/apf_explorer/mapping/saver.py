@@ -154,6 +154,8 @@ def main(argv=None):
         sys.exit(0)
 
     def run():
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node(PROG, anonymous=True, disable_signals=False)
         return wait_and_save(opts)
 

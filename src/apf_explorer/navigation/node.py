@@ -1027,6 +1027,8 @@ def _world_loads(path):
 
 
 def _main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node('mobile_navigation_node')
     try:
         cfg = read_params(rospy.get_param)

@@ -406,6 +406,8 @@ class OdometryNode(object):
 
 
 def _main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node(PROG)
     node = OdometryNode()
     node.spin()

@@ -768,6 +768,8 @@ def main():
     def _main():
         # The simulator is the source of /clock: it must not subscribe to its own /clock
         # (a thread deserialising 400 messages a second); it sets rospy's time itself.
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("sim", disable_rostime=True)
         set_sim_time(rospy.Time(0))
         node = SimNode()

@@ -406,6 +406,8 @@ def _grey_to_rgb(gray):
 
 
 def _main():
+    from apf_explorer import rosguard
+    rosguard.install()      # before init_node: see apf_explorer.rosguard
     rospy.init_node(PROG)
     ArucoMarkerPublisher()
     rospy.spin()

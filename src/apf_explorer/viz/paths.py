@@ -160,6 +160,8 @@ def main():
 
     def _main():
         import rospy
+        from apf_explorer import rosguard
+        rosguard.install()      # before init_node: see apf_explorer.rosguard
         rospy.init_node("path_publisher")
         PathPublisher().spin()
     run_main(_main, "path_publisher")
