@@ -1,4 +1,4 @@
-"""The ray-cast camera's trilinear texture sampling (sim/raycam.py, ``texture_filter``)
+"""The ray-cast camera's filtered texture sampling (trilinear and anisotropic) (sim/raycam.py, ``texture_filter``)
 against PyBullet's TinyRenderer.
 
 TinyRenderer samples textures nearest-texel (bullet3 examples/TinyRenderer/model.cpp,
@@ -45,6 +45,11 @@ HEAD_ON_RATIO = 0.8                # head-on beyond 1 m: trilinear / nearest bel
 OBLIQUE_RATIO = 1.3                # off the normal (isotropic level: see above)
 CLOSE_RATIO = 3.0                  # the 1.0 m head-on view, where nearest is nearly exact
 TOTAL_RATIO = 0.95                 # summed over all views (0.89 measured)
+# anisotropic (rip maps), measured when it was written: head-on 0.48-0.61 of nearest
+# beyond 1 m, 2.06 at 1.0 m; off axis 0.53-0.84 (trilinear 0.93-1.29); summed 0.67
+EXTRA_OBLIQUE = ((1.5, 75.0), (1.0, 60.0))
+ANISO_OBLIQUE_RATIO = 0.95         # off the normal: anisotropic / nearest below this
+ANISO_TOTAL_RATIO = 0.8            # summed over the views
 PLATE_LEVEL = 150                  # grey levels above the wall's (mean 128, sd 14 before
                                    # shading): the plate's white (and the marker inside)
 
@@ -113,6 +118,31 @@ def test_trilinear_is_nearer_the_area_averaged_tinyrenderer_than_nearest(rendere
             distance, angle, e["trilinear"], e["nearest"])
     total = {name: sum(e[name] for e in errors.values()) for name in raycam.TEXTURE_FILTERS}
     assert total["trilinear"] < TOTAL_RATIO * total["nearest"], total
+
+
+def test_anisotropic_is_nearer_still_off_axis_and_as_near_head_on(renderers):
+    """The rip-mapped filter averages the footprint's own rectangle: head-on it is the
+    trilinear filter's equal (both below HEAD_ON_RATIO of nearest beyond 1 m), off axis
+    nearer the reference than both the others in every view."""
+    errors = {view: plate_errors(renderers, *view) for view in VIEWS + EXTRA_OBLIQUE}
+    for (distance, angle), e in errors.items():
+        what = "%.1f m, %.0f deg: %s" % (distance, angle,
+                                         ", ".join("%s %.2f" % kv for kv in e.items()))
+        if angle:
+            assert e["anisotropic"] < ANISO_OBLIQUE_RATIO * e["nearest"], what
+            assert e["anisotropic"] < e["trilinear"], what
+        elif distance > 1.0:
+            assert e["anisotropic"] < HEAD_ON_RATIO * e["nearest"], what
+        else:
+            assert e["anisotropic"] < CLOSE_RATIO * e["nearest"], what
+    total = {name: sum(e[name] for e in errors.values()) for name in raycam.TEXTURE_FILTERS}
+    assert total["anisotropic"] < ANISO_TOTAL_RATIO * total["nearest"], total
+
+
+def test_the_simulator_offers_every_filter_of_the_camera():
+    from apf_explorer.sim.config import ENGINE_PARAMS
+    param = next(p for p in ENGINE_PARAMS if p.name == "texture_filter")
+    assert tuple(param.choices) == raycam.TEXTURE_FILTERS
 
 
 def test_nearest_area_averaged_is_the_reference_itself(renderers):

@@ -63,6 +63,7 @@ import numpy as np
 import pybullet as pb
 
 from apf_explorer.bench import PKG_DIR, RESULTS_DIR
+from apf_explorer.sim.raycam import TEXTURE_FILTERS
 from apf_explorer.vision.detector import Intrinsics, MarkerDetector, decode_image
 
 CAMERA_AHEAD = 0.2       # [m] camera link ahead of robot_footprint (URDF)
@@ -310,7 +311,8 @@ def part_range_and_false(args, settings):
     world = load_world(os.path.join(PKG_DIR, "worlds", "rooms.world"))
     urdf = render_xacro(os.path.join(PKG_DIR, "urdf", "robot.urdf.xacro"))
     with _QuietFds():
-        sim = Simulation(SimConfig(texture_filter=args.texture_filter), world, urdf)
+        sim = Simulation(SimConfig(**({} if args.texture_filter is None else
+                                      {"texture_filter": args.texture_filter})), world, urdf)
     markers = aruco_markers(world)
     bench = Bench(sim, markers, MarkerDetector(dictionary, marker_size, **det_settings),
                   seed=args.seed)
@@ -508,8 +510,9 @@ def main():
     parser.add_argument("--quick", action="store_true",
                         help="head-on sweeps and one turning point per room only")
     parser.add_argument("--seed", type=int, default=0, help="pose jitter seed")
-    parser.add_argument("--texture-filter", default="nearest", choices=("nearest", "trilinear"),
-                        help="the camera's texture sampling (config/sim.yaml texture_filter)")
+    parser.add_argument("--texture-filter", default=None, choices=TEXTURE_FILTERS,
+                        help="the camera's texture sampling (default: the simulator's, "
+                        "config/sim.yaml texture_filter)")
     parser.add_argument("--out", default=os.path.join(RESULTS_DIR, "aruco_range.json"))
     args = parser.parse_args()
     if not 1 <= args.min_hits <= args.frames:

@@ -41,9 +41,10 @@ ENGINE_PARAMS = (
     Param('camera_far', 20.0, float, 'm', "far clipping distance", above=0),
     Param('camera_renderer', 'raycast', str, '', "raycast: numpy, one planar ray per image "
           "column (sim/raycam.py) | pybullet: TinyRenderer", choices=('raycast', 'pybullet')),
-    Param('texture_filter', 'nearest', str, '', "raycast's texture sampling: trilinear "
-          "(mip-mapped bilinear) | nearest (TinyRenderer's nearest texel)",
-          choices=('nearest', 'trilinear')),
+    Param('texture_filter', 'nearest', str, '', "raycast's texture sampling: nearest "
+          "(TinyRenderer's nearest texel) | anisotropic (rip-mapped bilinear, the footprint's "
+          "own shape) | trilinear (mip-mapped bilinear)",
+          choices=('nearest', 'trilinear', 'anisotropic')),
     Param('wheel_friction', 1.0, float, '', "lateral friction coefficient of the driven "
           "wheels", above=0),
     Param('caster_stiffness', 2e4, float, 'N/m', "soft caster contacts' stiffness",

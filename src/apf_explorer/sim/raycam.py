@@ -8,8 +8,8 @@ What it models
     camera_info, as ER_TINY_RENDERER draws it when this package calls getCameraImage (no
     light arguments, no shadows): ambient, diffuse and specular terms from
     LIGHT_DIRECTION computed in float32 as its C++ does (:func:`shade`), nearest-texel
-    texture lookup repeating outside 0..1 (``texture_filter='nearest'``, the default;
-    'trilinear' filters instead, see below), a white background and NaN depth where
+    texture lookup repeating outside 0..1 (``texture_filter='nearest'``;
+    'trilinear' and 'anisotropic' filter instead, see below), a white background and NaN depth where
     nothing is drawn, depth in metres along the optical axis. ``pybullet_principal_point``
     reproduces the raw getCameraImage's half-pixel offset instead (see sim/renderer.py).
 
@@ -42,6 +42,20 @@ Texture filtering (``texture_filter='trilinear'``)
     nearest head-on beyond 1 m, about as near off axis, where the isotropic level blurs
     along the rows (test/unit/test_texture_filter.py). Extra CPU per frame:
     bench/camera_cost.
+
+Anisotropic filtering (``texture_filter='anisotropic'``)
+    Seen obliquely, a pixel's footprint on a vertical face is long across the face and
+    short along it; a filtering GPU takes several samples along the long side
+    (GL_EXT_texture_filter_anisotropic) instead of one level of the long side's size.
+    Here the footprint is an axis-aligned rectangle in texture space (the faces are
+    vertical, the camera level), so rip maps give that average exactly: each textured
+    vertical face gets levels reduced 2^ju times across and 2^jv times along
+    (:meth:`_Atlas.ripmaps`), the level pair from the two sides of the footprint
+    (ratio at most MAX_ANISOTROPY), blended between the long side's two neighbouring
+    levels (:meth:`RayCamera._rip_levels`). The same two bilinear taps per pixel as
+    trilinear, so the same cost per frame; a larger atlas (about four times each
+    texture). Against the area-averaged reference it is the nearest of the three,
+    head-on as trilinear and off axis well below both (test_texture_filter).
 
 Limits
     - Cylinders are exact circles; PyBullet's are prisms of flat facets (vertices about
@@ -108,7 +122,10 @@ N_FACES = len(FACES)
 FRONT, UPPER, LOWER = 0, 1, 2    # piece kinds: a vertical face, a top or a bottom face
 # texture sampling: TinyRenderer's nearest texel, or trilinear (mip-mapped bilinear, as
 # OpenGL's GL_LINEAR_MIPMAP_LINEAR and OGRE's TFO_TRILINEAR)
-TEXTURE_FILTERS = ("nearest", "trilinear")
+TEXTURE_FILTERS = ("nearest", "trilinear", "anisotropic")
+#: the anisotropic filter's largest ratio of the footprint's two sides, as the usual
+#: hardware limit (GL_MAX_TEXTURE_MAX_ANISOTROPY 16): beyond it the shorter side grows
+MAX_ANISOTROPY = 16.0
 MAX_MIP_LEVELS = 16              # 2^15 texels: more than any texture here
 FILTER_INTS, FILTER_FLOATS = 10, 8   # per-piece record of the filtered kernel (see _filters)
 
@@ -210,6 +227,7 @@ class _Atlas:
         self.parts, self.size = [], 0
         self.entries = {}
         self.chains = {}
+        self.rips = {}
 
     def add(self, key, image, shade_normal, reps):
         """(offset, width, height) of ``image`` (H x W x 3 uint8) shaded for the normal."""
@@ -244,6 +262,33 @@ class _Atlas:
             chain.append(self._store(img, reps))
         self.chains[full] = (reps, chain)
         return chain
+
+    def ripmaps(self, key, image, shade_normal, reps):
+        """The rip-map table of ``image`` shaded for the normal: ``table[ju][jv]`` =
+        (offset, width, height) of the image area-averaged (cv2.INTER_AREA) to width
+        W / 2^ju and height H / 2^jv (rounded down, at least 1), ju, jv from 0 (the
+        entry :meth:`add` makes) down to one texel; every level repeated ``reps`` times
+        vertically as level 0. The diagonal is a mip chain; off it, a level is reduced
+        along one axis more than along the other, as a footprint seen obliquely is."""
+        full = (key, tuple(np.round(shade_normal, 9)))
+        if full in self.rips and self.rips[full][0] >= reps:
+            return self.rips[full][1]
+        img = self._shaded(image, shade_normal)
+        height, width = img.shape[:2]
+        widths = [max(1, width >> j) for j in range(width.bit_length())]
+        heights = [max(1, height >> j) for j in range(height.bit_length())]
+        table = []
+        for ju, w in enumerate(widths):
+            row = []
+            for jv, h in enumerate(heights):
+                if ju == 0 and jv == 0:
+                    row.append(self.add(key, image, shade_normal, reps))
+                    continue
+                level = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+                row.append(self._store(level.reshape(h, w, self.channels), reps))
+            table.append(row)
+        self.rips[full] = (reps, table)
+        return table
 
     def _shaded(self, image, shade_normal):
         shaded = shade(np.broadcast_to(shade_normal, (256, 3)), np.arange(256)).astype(np.uint8)
@@ -357,6 +402,15 @@ class RayCamera:
         self._mip_n = np.zeros((k, N_FACES), np.int64)
         self._mip_reps = np.ones((k, N_FACES), np.int64)
         self._mip_one_level = np.zeros((k, N_FACES), bool)   # the nearest level only
+        # anisotropic: per primitive and face its rip-map table (offset, width, height per
+        # pair of levels ju across, jv along the face) and the number of levels of each axis
+        if self.texture_filter == "anisotropic":
+            rip_shape = (k, N_FACES, MAX_MIP_LEVELS, MAX_MIP_LEVELS)
+            self._rip_off = np.zeros(rip_shape, np.int64)
+            self._rip_w = np.ones(rip_shape, np.int64)
+            self._rip_h = np.ones(rip_shape, np.int64)
+            self._rip_nu = np.ones((k, N_FACES), np.int64)
+            self._rip_nv = np.ones((k, N_FACES), np.int64)
         for i, placed in enumerate(boxes):
             self._add_box(i, placed, ground_z, atlas)
         for j, placed in enumerate(cyls):
@@ -432,6 +486,16 @@ class RayCamera:
                 # level (GL_LINEAR_MIPMAP_NEAREST), half the taps; plates and image files
                 # trilinear
                 self._mip_one_level[i, f] = spec.mapping == "tile"
+            if self.texture_filter == "anisotropic" and f < 4 and (ku[1:].any()
+                                                                   or kv[1:].any()):
+                table = np.array(atlas.ripmaps(key, np.asarray(image), n_w, reps),
+                                 np.int64)[:MAX_MIP_LEVELS, :MAX_MIP_LEVELS]
+                nu, nv = table.shape[:2]
+                self._rip_off[i, f, :nu, :nv], self._rip_w[i, f, :nu, :nv], \
+                    self._rip_h[i, f, :nu, :nv] = np.moveaxis(table, 2, 0)
+                self._rip_nu[i, f], self._rip_nv[i, f] = nu, nv
+                self._mip_n[i, f], self._mip_reps[i, f] = max(nu, nv), reps
+                self._mip_one_level[i, f] = spec.mapping == "tile"    # as trilinear's
             self._ku[i, f], self._kv[i, f] = ku, kv
             self._toff[i, f], self._tw[i, f], self._th[i, f] = offset, width, height
             if f < 4 and kv[3] != 0.0:
@@ -622,7 +686,7 @@ class RayCamera:
                   _with_fill(v0, np.float32, 0.0), _with_fill(v1, np.float32, 0.0),
                   _with_fill(base, np.int32, self._bg_offset), _with_fill(tw, np.int32, 0))
         filters = None
-        if self.texture_filter == "trilinear":
+        if self.texture_filter != "nearest":
             filters = self._filters(is_front & (self._mip_n[gprim, fc] > 0), gprim, fc,
                                     sv, u, v1, dx, dy)
         painted = self._paint(run_index, run_lengths, pieces, filters, w, h) \
@@ -678,21 +742,27 @@ class RayCamera:
             ku = self._ku[gp, f]
             du = np.abs((ku[:, 1] * (ddx - cdx * ratio) + ku[:, 2] * (ddy - cdy * ratio))
                         * s_in * self._tw[gp, f])
-            rho = np.maximum(du, np.abs(v1) / self.fy)
-            rho = np.where(np.isfinite(rho), rho, 1.0)
-        n_levels = self._mip_n[gp, f]
-        lod = np.minimum(np.log2(np.maximum(rho, 1.0)), n_levels - 1.0)
-        lod = np.where(self._mip_one_level[gp, f], np.round(lod), lod)
-        j0 = np.floor(lod).astype(np.int64)
-        t = lod - j0
-        j1 = np.minimum(j0 + 1, n_levels - 1)
+            dv = np.abs(v1) / self.fy
+            du = np.where(np.isfinite(du), du, 1.0)
+            dv = np.where(np.isfinite(dv), dv, 1.0)
+        one_level = self._mip_one_level[gp, f]
+        if self.texture_filter == "anisotropic":
+            t, levels = self._rip_levels(gp, f, du, dv, one_level)
+        else:
+            n_levels = self._mip_n[gp, f]
+            lod = np.minimum(np.log2(np.maximum(np.maximum(du, dv), 1.0)), n_levels - 1.0)
+            lod = np.where(one_level, np.round(lod), lod)
+            j0 = np.floor(lod).astype(np.int64)
+            t = lod - j0
+            j1 = np.minimum(j0 + 1, n_levels - 1)
+            levels = [tuple(a[gp, f, j] for a in (self._mip_off, self._mip_w, self._mip_h))
+                      for j in (j0, j1)]
         ints = np.zeros((filtered.size + 1, FILTER_INTS), np.int32)
         floats = np.zeros((filtered.size + 1, FILTER_FLOATS), np.float32)
         ints[sel, 0] = 1
         frac_u = u - np.floor(u)
         reps, th = self._mip_reps[gp, f], self._th[gp, f]
-        for slot, j in enumerate((j0, j1)):
-            off, width, height = (a[gp, f, j] for a in (self._mip_off, self._mip_w, self._mip_h))
+        for slot, (off, width, height) in enumerate(levels):
             x = frac_u * width - 0.5
             x0 = np.floor(x)
             left = x0.astype(np.int64) % width
@@ -704,6 +774,40 @@ class RayCamera:
             floats[sel, 2 * slot + 1] = height / th
         floats[sel, 4] = t
         return ints, floats
+
+    def _rip_levels(self, gp, f, du, dv, one_level):
+        """The anisotropic filter's two samples per piece: (t, [(offset, width, height)
+        of sample 0, of sample 1]) from the rip maps, blended (1 - t, t) by the kernel.
+
+        The footprint of a pixel on a vertical face is nearly a rectangle in texture
+        space, du texels across the face (one column) by dv along it (one row); seen
+        obliquely du grows and dv does not. A rip-map level (ju, jv) averages 2^ju x
+        2^jv texels, the footprint's own shape, where a mip level (trilinear) averages
+        the larger side squared and blurs the other axis as much. Per axis the level is
+        log2 of that side (0 when magnified), the shorter side raised to at least
+        1 / MAX_ANISOTROPY of the longer; the longer side's level is blended between
+        its two neighbours (t its fraction), the shorter one's taken nearest. On the
+        wall tiles (one_level) both are taken nearest, as the trilinear filter's
+        GL_LINEAR_MIPMAP_NEAREST there."""
+        cap = math.log2(MAX_ANISOTROPY)
+        lu = np.log2(np.maximum(du, 1.0))
+        lv = np.log2(np.maximum(dv, 1.0))
+        lu, lv = np.maximum(lu, lv - cap), np.maximum(lv, lu - cap)
+        nu, nv = self._rip_nu[gp, f], self._rip_nv[gp, f]
+        lu, lv = np.minimum(lu, nu - 1.0), np.minimum(lv, nv - 1.0)
+        major_u = lu >= lv
+        major = np.where(major_u, lu, lv)
+        major = np.where(one_level, np.round(major), major)
+        minor = np.round(np.where(major_u, lv, lu)).astype(np.int64)
+        m0 = np.floor(major).astype(np.int64)
+        t = major - m0
+        m1 = np.minimum(m0 + 1, np.where(major_u, nu, nv) - 1)
+        levels = []
+        for m in (m0, m1):
+            ju, jv = np.where(major_u, m, minor), np.where(major_u, minor, m)
+            levels.append(tuple(a[gp, f, ju, jv] for a in (self._rip_off, self._rip_w,
+                                                         self._rip_h)))
+        return t, levels
 
     def _paint_numpy(self, pieces, filters, run_index, run_lengths, w, h):
         """image (atlas texels) and depth (W, H) of the runs, in numpy."""
