@@ -62,9 +62,13 @@ test: test-unit test-integration
 test-unit: setup
 	@source $(ROOT)/env.sh && python3 -m pytest -q test/unit
 
-# One pass: a test that fails fails the suite (a rerun would hide a race).
+# One pass: a test that fails fails the suite (a rerun would hide a race). Two workers
+# (pytest-xdist), each with its own ROS master, a file at a time, the longest files first
+# (test/integration/conftest.py); the tests marked `serial` (they measure the whole
+# machine) run afterwards, alone.
 test-integration: setup
-	@source $(ROOT)/env.sh && python3 -m pytest -q --durations=12 test/integration
+	@source $(ROOT)/env.sh && python3 -m pytest -q -n 2 --dist loadfile -m "not serial" \
+	  --durations=12 test/integration && python3 -m pytest -q -m serial test/integration
 
 # Every benchmark, each printing its table and writing bench/results/<name>.json; a missed
 # goal does not stop the others, the target fails at the end. The Monte-Carlo run here is

@@ -1,11 +1,37 @@
 """Fixtures for the integration tests: one private ROS master per pytest session (on a free
 port bound to 127.0.0.1) and a rospy node in this process talking to it; sim.launch
-started on it (:func:`start_sim`)."""
+started on it (:func:`start_sim`). Under pytest-xdist (make test-integration: two
+workers, ``--dist loadfile``: a file's tests on one worker, its module fixtures once)
+each worker is a session with its own master.
+
+The files are collected longest first (:data:`FILE_SECONDS`), so that the two workers
+start the whole missions at once and end together instead of one running the longest
+file alone at the end."""
 import os
 
 import pytest
 
 from apf_explorer.testing.rosenv import RosEnv
+
+
+#: seconds each file took in one run of the suite (00ac4ae, one worker, --durations=0;
+#: test_mission without its mission for 8):
+#: only their order matters; a file not listed goes last
+FILE_SECONDS = {
+    "test_campaign.py": 156, "test_mission.py": 111, "test_bad_input.py": 101,
+    "test_faults.py": 65, "test_hygiene.py": 64, "test_trap_fallback.py": 44,
+    "test_odometry.py": 40, "test_aruco.py": 39, "test_navigation.py": 38,
+    "test_rostest.py": 34, "test_user_services.py": 25, "test_mapping.py": 23,
+    "test_sim.py": 22, "test_time_jump.py": 19, "test_readme_by_hand.py": 17,
+    "test_rviz.py": 17, "test_inputs.py": 15, "test_bench_rtf.py": 15,
+    "test_own_world.py": 13, "test_sim_camera_and_errors.py": 13,
+    "test_launch_files.py": 9, "test_lockstep.py": 7, "test_generated_worlds.py": 6,
+}
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Longest file first (a stable sort: the tests of a file keep their order)."""
+    items.sort(key=lambda item: -FILE_SECONDS.get(os.path.basename(str(item.fspath)), 0))
 
 
 @pytest.fixture(scope="session")

@@ -13,12 +13,15 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from apf_explorer.bench import perf
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 WALL_LIMIT = 900.0          # [s] wall-clock timeout only
 
 
+@pytest.mark.serial          # the whole machine's busy time: nothing else may run beside it
 def test_rtf_rows_agree_with_the_machines_accounting(tmp_path):
     out = tmp_path / "rtf.json"
     proc = subprocess.run(

@@ -3,13 +3,14 @@ the ArUco node, mapping, navigation, supervisor), headless, as fast as possible
 (real_time_factor 0) with the launch file's default lockstep on /odom and
 /navigation/setpoint, each on its own simulator:
 
-- for 582 and 8 (issue 5; the first room and the last): the right id read in the right
-  room after the rooms before it, back at base (ground truth within 0.5 m of the origin
-  at the end), /sim/contacts unchanged over the mission;
+- for 582 (issue 5; the first room): the right id read in the right room, back at base
+  (ground truth within 0.5 m of the origin at the end), /sim/contacts unchanged over
+  the mission;
 - an id that is not in the world (99): outcome not_found after all three rooms, back at
-  base, no contact, every room's own id (582, 26, 8) read on the way: room 2's reading,
-  which a mission for 26 would stop on, is held here (a mission that stops in a middle
-  room takes the same found-and-home path as 582's and 8's);
+  base, no contact, every room's own id (582, 26, 8) read on the way. The missions for 26
+  and 8 drive this mission's path up to their room and stop there on reading their id,
+  with the found-and-home ending of 582's: each room's reading is held here and the
+  ending there (bench/mission and `make demo` run the mission for 8 whole);
 - the 582 run also records (record:=true) and must leave a complete run folder: result,
   bag, map, report with its figures.
 
@@ -31,7 +32,7 @@ BASE_TOLERANCE = 0.5        # [m] issue 5: ground truth this close to the origin
 ROOMS = ['room1', 'room2', 'room3']
 # (marker id, room it is in, simulated-time limit [s]); measured (bench/mission): 582
 # ~45 s, 26 ~125 s, 8 ~170 s; 99 explores all three rooms, ~200 s
-CASES = [(582, 'room1', 150.0), (8, 'room3', 400.0)]
+CASES = [(582, 'room1', 150.0)]
 ROOM_IDS = {'room1': 582, 'room2': 26, 'room3': 8}
 ABSENT_ID, ABSENT_LIMIT = 99, 500.0
 WALL_PER_SIM = 8.0          # [s wall per s simulated] timeout only (RTF 0.125)

@@ -22,6 +22,7 @@ from apf_explorer.testing.rosenv import forget_sim_time
 
 PKG = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MOTION_TOLERANCE = 0.05
+RESET_TOLERANCE = 0.005     # [m], [rad] odometry at the reset_pose, 0.2 s after it
 PLACE_TOLERANCE, PLACE_YAW_TOLERANCE = 0.02, 0.02   # [m], [rad]
 
 
@@ -115,8 +116,10 @@ def test_readme_driving_by_hand(ros_env, tmp_path):
                 assert "success: True" in out, out
                 wait_sim(0.2)
                 p = od.last.pose.pose.position
-                assert (p.x, p.y) == pytest.approx((arg["x"], arg["y"]), abs=1e-3)
-                assert yaw_of(od.last) == pytest.approx(arg["yaw"], abs=1e-3)
+                # the robot, teleported just before, may still settle on its wheels: the
+                # odometry integrates that (1.1 mm in one loaded run)
+                assert (p.x, p.y) == pytest.approx((arg["x"], arg["y"]), abs=RESET_TOLERANCE)
+                assert yaw_of(od.last) == pytest.approx(arg["yaw"], abs=RESET_TOLERANCE)
             elif line.startswith("rosservice call /gazebo/reset_world"):
                 t0 = rospy.get_time()
                 run(line)
