@@ -120,8 +120,9 @@ GROUND_KEY = 1e6         # [m] sort key offset: the ground is drawn behind every
 TOP, BOTTOM = 4, 5
 N_FACES = len(FACES)
 FRONT, UPPER, LOWER = 0, 1, 2    # piece kinds: a vertical face, a top or a bottom face
-# texture sampling: TinyRenderer's nearest texel, or trilinear (mip-mapped bilinear, as
-# OpenGL's GL_LINEAR_MIPMAP_LINEAR and OGRE's TFO_TRILINEAR)
+# texture sampling: TinyRenderer's nearest texel, trilinear (mip-mapped bilinear, as
+# OpenGL's GL_LINEAR_MIPMAP_LINEAR and OGRE's TFO_TRILINEAR) or anisotropic (rip-mapped
+# bilinear, the footprint's own shape)
 TEXTURE_FILTERS = ("nearest", "trilinear", "anisotropic")
 #: the anisotropic filter's largest ratio of the footprint's two sides, as the usual
 #: hardware limit (GL_MAX_TEXTURE_MAX_ANISOTROPY 16): beyond it the shorter side grows
