@@ -22,7 +22,6 @@ import json
 import math
 from dataclasses import dataclass
 
-import pytest
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, UInt32
 
@@ -32,7 +31,7 @@ BASE_TOLERANCE = 0.5        # [m] issue 5: ground truth this close to the origin
 ROOMS = ['room1', 'room2', 'room3']
 # (marker id, room it is in, simulated-time limit [s]); measured (bench/mission): 582
 # ~45 s, 26 ~125 s, 8 ~170 s; 99 explores all three rooms, ~200 s
-CASES = [(582, 'room1', 150.0)]
+FOUND_ID, FOUND_ROOM, FOUND_LIMIT = 582, 'room1', 150.0
 ROOM_IDS = {'room1': 582, 'room2': 26, 'room3': 8}
 ABSENT_ID, ABSENT_LIMIT = 99, 500.0
 WALL_PER_SIM = 8.0          # [s wall per s simulated] timeout only (RTF 0.125)
@@ -82,13 +81,11 @@ def check_back_at_base_without_contact(run, sim_limit):
     assert run.statuses and run.statuses[-1].startswith('done'), run.statuses[-3:]
 
 
-@pytest.mark.parametrize('marker_id, room, sim_limit', CASES, ids=lambda v: str(v))
-def test_mission_reads_the_id_in_its_room_and_returns_to_base(ros_env, tmp_path, marker_id,
-                                                              room, sim_limit):
-    record = marker_id == 582               # the short one also checks the run folder
+def test_mission_reads_the_id_in_its_room_and_returns_to_base_recording_a_run_folder(
+        ros_env, tmp_path):
+    marker_id, room, sim_limit = FOUND_ID, FOUND_ROOM, FOUND_LIMIT
     run_dir = tmp_path / 'run'
-    run = run_mission(ros_env, run_dir, marker_id, sim_limit,
-                      record='true' if record else 'false')
+    run = run_mission(ros_env, run_dir, marker_id, sim_limit, record='true')
     r = run.result
     assert r['outcome'] == 'found', r
     assert r['target_id'] == marker_id and r['found_in_room'] == room, r
@@ -98,31 +95,30 @@ def test_mission_reads_the_id_in_its_room_and_returns_to_base(ros_env, tmp_path,
     explored = [s.split(':')[0] for s in run.statuses if s.startswith('explore ')]
     assert explored and explored[-1] == 'explore room=%s' % room, explored
     check_back_at_base_without_contact(run, sim_limit)
-    if record:
-        for name in ('mission.bag', 'map.pgm', 'map.yaml', 'map.png', 'report.md',
-                     'fig17_path.png', 'fig20_tracking_error.png'):
-            assert (run_dir / name).exists(), name
-        report = (run_dir / 'report.md').read_text()
-        assert '| Mission time' in report
-        assert '`/navigation/tracking_error` is not in the bag' not in report
-        # the recorder took the high-rate topics at record.yaml's rates (its publishers
-        # thinned its connections); this test, another subscriber, got every message
-        rates = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['rates']
-        for topic, recorded, published in (('/odom', 50.0, 200.0), ('/imu', 50.0, 150.0),
-                                           ('/ground_truth/odom', 50.0, 100.0)):
-            row = rates[topic]
-            assert (row['nominal_hz'], row['published_hz']) == (recorded, published), row
-            assert abs(row['rate_hz'] / recorded - 1.0) < 0.02, (topic, row)
-        assert rates['/joint_states']['published_hz'] is None     # recorded whole
-        # every figure also as SVG; the time plots' events: room 1 entered, 582 read
-        assert (run_dir / 'fig17_path.svg').exists()
-        assert (run_dir / 'fig15_wheel_speeds.svg').exists()
-        events = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['events']
-        marks = [(e['kind'], e['label']) for e in events]
-        assert ('room', 'room1') in marks and ('marker', 'id 582') in marks, events
-        assert [e['t'] for e in events if e['kind'] == 'room'] == \
-            [e['t'] for e in r['rooms_entered']], events
-        assert run.truth_count > 0.9 * 100.0 * r['sim_time_s'], run.truth_count
+    for name in ('mission.bag', 'map.pgm', 'map.yaml', 'map.png', 'report.md',
+                 'fig17_path.png', 'fig20_tracking_error.png'):
+        assert (run_dir / name).exists(), name
+    report = (run_dir / 'report.md').read_text()
+    assert '| Mission time' in report
+    assert '`/navigation/tracking_error` is not in the bag' not in report
+    # the recorder took the high-rate topics at record.yaml's rates (its publishers
+    # thinned its connections); this test, another subscriber, got every message
+    rates = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['rates']
+    for topic, recorded, published in (('/odom', 50.0, 200.0), ('/imu', 50.0, 150.0),
+                                       ('/ground_truth/odom', 50.0, 100.0)):
+        row = rates[topic]
+        assert (row['nominal_hz'], row['published_hz']) == (recorded, published), row
+        assert abs(row['rate_hz'] / recorded - 1.0) < 0.02, (topic, row)
+    assert rates['/joint_states']['published_hz'] is None     # recorded whole
+    # every figure also as SVG; the time plots' events: room 1 entered, 582 read
+    assert (run_dir / 'fig17_path.svg').exists()
+    assert (run_dir / 'fig15_wheel_speeds.svg').exists()
+    events = json.loads((run_dir / 'analysis.json').read_text())['runs'][0]['events']
+    marks = [(e['kind'], e['label']) for e in events]
+    assert ('room', 'room1') in marks and ('marker', 'id 582') in marks, events
+    assert [e['t'] for e in events if e['kind'] == 'room'] == \
+        [e['t'] for e in r['rooms_entered']], events
+    assert run.truth_count > 0.9 * 100.0 * r['sim_time_s'], run.truth_count
 
 
 def test_absent_id_is_not_found_after_all_rooms_and_back_at_base(ros_env, tmp_path):

@@ -495,6 +495,8 @@ class RayCamera:
                 self._rip_off[i, f, :nu, :nv], self._rip_w[i, f, :nu, :nv], \
                     self._rip_h[i, f, :nu, :nv] = np.moveaxis(table, 2, 0)
                 self._rip_nu[i, f], self._rip_nv[i, f] = nu, nv
+                # _mip_n > 0 marks a filtered face for _filters (the level counts are
+                # the rip maps' own, above); the vertical copies as trilinear's
                 self._mip_n[i, f], self._mip_reps[i, f] = max(nu, nv), reps
                 self._mip_one_level[i, f] = spec.mapping == "tile"    # as trilinear's
             self._ku[i, f], self._kv[i, f] = ku, kv
