@@ -31,6 +31,12 @@ base_frame: robot_footprint  # child frame of the ground truth
 # running, as Gazebo. mission.launch sets /odom and the navigation's setpoints.
 lockstep_topics: []        # hold simulated time while one of these topics' header stamps
                            # lags by more than the slack; empty: free running
+lockstep_frame_topics: []  # lockstep topics published once per camera frame (a vision
+                           # node's frame-processed stamp): their slack is one camera period
+                           # more, so such a node is never sent a frame while it is two
+                           # behind and its one-frame queue drops none. mission.launch sets
+                           # the ArUco node's ~processed: every frame is detected, as on an
+                           # idle machine, however loaded the machine is
 lockstep_slack: 0.02       # [s sim] how far the simulator may run ahead of each topic
 lockstep_timeout: 2.0      # [s wall] a topic silent this long is ignored until it returns
 startup_timeout: 20.0      # [s wall] with lockstep topics, time starts once their publishers

@@ -29,6 +29,8 @@
   <arg name="mapping" default="true" doc="run the slam_gmapping-compatible mapping node"/>
   <arg name="lockstep_topics" default="[/navigation/setpoint]"
        doc="topics the simulator waits for, so a loaded machine gives the same run; [] = free running (the controller holds its setpoint until it has /odom within 30 ms, so the setpoint holds the simulator for the odometry too)"/>
+  <arg name="lockstep_frame_topics" default="[/aruco_marker_publisher/processed]"
+       doc="topics the simulator waits for once per camera frame: the ArUco node is handed every frame however loaded the machine is (it is never more than one frame behind); [] = the detector runs free and drops the frames it is late for"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="the simulator's parameter file (rates, sensors, noise, camera renderer)"/>
   <arg name="faults" default=""
@@ -48,6 +50,7 @@
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="lockstep_topics" value="$(arg lockstep_topics)"/>
+    <arg name="lockstep_frame_topics" value="$(arg lockstep_frame_topics)"/>
     <arg name="sim_config" value="$(arg sim_config)"/>
   </include>
   <include file="$(find apf_explorer)/launch/odometry.launch">

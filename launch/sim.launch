@@ -12,6 +12,8 @@
   <arg name="seed" default="0" doc="sensor noise seed"/>
   <arg name="lockstep_topics" default="[]"
        doc="YAML list of topics (with headers) the simulator waits for, e.g. [/odom]; [] = free running"/>
+  <arg name="lockstep_frame_topics" default="[]"
+       doc="YAML list of lockstep topics published once per camera frame (a vision node's frame-processed stamp, e.g. [/aruco_marker_publisher/processed]): the simulator never runs more than a camera period ahead of them, so such a node sees every frame; [] = none"/>
   <arg name="sim_config" default="$(find apf_explorer)/config/sim.yaml"
        doc="simulator parameters file"/>
   <arg name="sim_overlay" default=""
@@ -54,6 +56,7 @@
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
     <param name="seed" value="$(arg seed)"/>
     <rosparam param="lockstep_topics" subst_value="true">$(arg lockstep_topics)</rosparam>
+    <rosparam param="lockstep_frame_topics" subst_value="true">$(arg lockstep_frame_topics)</rosparam>
   </node>
   <!-- last, so that its values win over the defaults and the arguments above -->
   <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import rospy
 from sensor_msgs.msg import CameraInfo, Image
-from std_msgs.msg import UInt32MultiArray
+from std_msgs.msg import Header, UInt32MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from apf_explorer.testing.probe import TopicLog, wait_sim, wait_until
@@ -62,6 +62,7 @@ def test_reads_each_marker_from_1_5_m(ros_env, start_sim, marker_id, reference_f
     sim, aruco = None, None
     lists = TopicLog(NODE + "/markers_list", UInt32MultiArray)
     markers = TopicLog(NODE + "/markers", MarkerArray)
+    processed = TopicLog(NODE + "/processed", Header)
     result = TopicLog(NODE + "/result", Image) if marker_id == 26 else None
     debug = TopicLog(NODE + "/debug", Image) if marker_id == 26 else None
     try:
@@ -77,6 +78,13 @@ def test_reads_each_marker_from_1_5_m(ros_env, start_sim, marker_id, reference_f
         assert len(later) >= 10       # 10 Hz camera: ~20 frames in 2 s
         assert sum(list(m.data) == [marker_id] for m in later) >= READ_FRACTION * len(later)
         assert all(set(m.data) <= {marker_id} for _, m in items)   # never another id
+
+        # ~processed: the header of each image, a camera frame's stamp (10 Hz), once its
+        # markers_list is out
+        done = [m.stamp.to_sec() for m in processed.messages()]
+        assert len(done) >= len(items) - 1 and done == sorted(set(done))
+        assert all(abs(10 * t - round(10 * t)) < 1e-6 for t in done), done[:5]
+        assert {m.frame_id for m in processed.messages()} == {"camera_link_optical"}
 
         poses = [mk for msg in markers.messages() for mk in msg.markers]
         assert poses and {mk.id for mk in poses} == {marker_id}
@@ -106,7 +114,7 @@ def test_reads_each_marker_from_1_5_m(ros_env, start_sim, marker_id, reference_f
             assert (dbg.encoding, dbg.width, dbg.height) == ("mono8", 640, 480)
             assert set(np.unique(np.frombuffer(dbg.data, np.uint8))) == {0, 255}
     finally:
-        for log in (lists, markers, result, debug):
+        for log in (lists, markers, processed, result, debug):
             if log is not None:
                 log.unregister()
         stop(ros_env, *[p for p in (aruco, sim) if p is not None])

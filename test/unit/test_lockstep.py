@@ -34,3 +34,31 @@ def test_silent_topic_is_released_then_counts_again():
     assert "/a" not in lock.released and lock.lagging(5.5, time.monotonic()) == "/a"
     lock.reset()
     assert lock.lagging(100.0, time.monotonic()) is None
+
+
+def test_a_frame_topic_has_its_own_slack():
+    """A topic published once per camera frame (0.1 s) with a slack of one frame period
+    plus the common one: time runs on to the next frame, not to the one after."""
+    lock = Lockstep(["/setpoint", "/frames"], slack=0.02, timeout=5.0,
+                    slacks={"/frames": 0.12})
+    lock.update("/setpoint", 1.2)
+    lock.update("/frames", 1.0)
+    now = time.monotonic()
+    assert lock.lagging(1.1, now) is None          # the next frame may be published
+    assert lock.lagging(1.115, now) is None
+    assert lock.lagging(1.13, now) == "/frames"    # not the one after it
+    lock.update("/frames", 1.1)
+    assert lock.lagging(1.2, now) is None
+    assert lock.lagging(1.25, now) == "/setpoint"  # the others keep the common slack
+
+
+def test_a_frame_topic_counts_from_the_start_of_time():
+    lock = Lockstep(["/frames"], slack=0.02, timeout=5.0, slacks={"/frames": 0.12})
+    assert lock.lagging(0.5, time.monotonic()) is None   # not counted: not published yet
+    lock.count_from(["/frames", "/unknown"], 0.0)
+    assert lock.lagging(0.1, time.monotonic()) is None
+    assert lock.lagging(0.13, time.monotonic()) == "/frames"
+    assert "/unknown" not in lock.latest
+    lock.update("/frames", 0.1)
+    lock.count_from(["/frames"], 0.0)                     # a stamp it has is kept
+    assert lock.latest["/frames"][0] == 0.1

@@ -6,7 +6,11 @@ robot drive on an old command, and the run depends on the machine's load. With l
 topics set, the simulator holds time at each /clock tick while any of those topics'
 latest header stamp is more than ``slack`` seconds behind it (e.g. /odom from the
 odometry, the navigation node's setpoints), so every node sees every tick in time and a
-run gives the same result fast or slow. A topic counts once it has published; one that
+run gives the same result fast or slow. A topic published once per camera frame (a
+vision node's "frame processed" stamp) gets a slack of its own, one frame period more
+than the others': the simulator then never publishes a frame while the node is still two
+frames behind, so a node with a one-frame queue is handed every frame, however slow the
+machine. A topic counts once it has published; one that
 stays silent for ``timeout`` seconds of wall time is released (a dead or stopped node
 must not freeze the simulation) until it publishes again.
 
@@ -29,9 +33,12 @@ def header_stamp(buff):
 class Lockstep:
     """Tracks the latest stamps of some topics; ``wait(t)`` blocks while one lags."""
 
-    def __init__(self, topics, slack=0.02, timeout=2.0):
+    def __init__(self, topics, slack=0.02, timeout=2.0, slacks=None):
+        """``slacks``: {topic: slack [s sim]} for the topics whose slack is not ``slack``
+        (a topic only there is not waited for)."""
         self.topics = list(topics)
         self.slack, self.timeout = float(slack), float(timeout)
+        self._slacks = {t: float((slacks or {}).get(t, slack)) for t in self.topics}
         self.latest = {}          # topic -> (stamp [s], wall time of arrival)
         self.released = set()
         self._cond = threading.Condition()
@@ -44,6 +51,16 @@ class Lockstep:
             self.released.discard(topic)
             self._cond.notify_all()
 
+    def count_from(self, topics, stamp):
+        """These topics count from now as if they had published ``stamp`` [s] (a frame
+        topic whose node is connected as time starts: its first frame is waited for
+        too, not only those after its first result)."""
+        with self._cond:
+            now = time.monotonic()
+            for topic in topics:
+                if topic in self._slacks and topic not in self.latest:
+                    self.latest[topic] = (stamp, now)
+
     def reset(self):
         """Simulated time went back: forget the stamps of the old time line."""
         with self._cond:
@@ -52,7 +69,7 @@ class Lockstep:
 
     def lagging(self, t, now):
         for topic, (stamp, arrival) in self.latest.items():
-            if topic in self.released or stamp >= t - self.slack:
+            if topic in self.released or stamp >= t - self._slacks[topic]:
                 continue
             if now - arrival > self.timeout:
                 self.released.add(topic)

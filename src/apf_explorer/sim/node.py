@@ -127,6 +127,10 @@ SCHEMA = Schema('sim', ('config/sim.yaml', 'config/controllers.yaml'), [
           minimum=0.0),
     Param('lockstep_topics', [], list, '', "hold simulated time while one of these topics' "
           "header stamps lags by more than the slack; empty: free running"),
+    Param('lockstep_frame_topics', [], list, '', "lockstep topics published once per camera "
+          "frame (a vision node's frame-processed stamp): their slack is one camera period "
+          "more, so such a node is never sent a frame while it is two behind and its "
+          "one-frame queue drops none"),
     Param('lockstep_slack', 0.02, float, 's sim', "how far the simulator may run ahead of "
           "each topic", above=0),
     Param('lockstep_timeout', 2.0, float, 's wall', "a topic silent this long is ignored "
@@ -205,6 +209,9 @@ INTERFACE = Interface('sim', [
                "(sim/faults.py)"),
     subscribes(None, 'any', "lockstep: simulated time waits while one's header stamp lags "
                "by more than `lockstep_slack`", names_from='lockstep_topics'),
+    subscribes(None, 'any', "lockstep once per camera frame: simulated time waits while "
+               "one's header stamp lags by more than a camera period plus `lockstep_slack`",
+               names_from='lockstep_frame_topics'),
     serves('gazebo/reset_simulation', _EMPTY, "robot back to the spawn pose, simulated "
            "time back to 0"),
     serves('gazebo/reset_world', _EMPTY, "robot back to the spawn pose at rest; time goes "
@@ -275,17 +282,22 @@ class SimNode:
         self._frame_deadline = 0.0       # [s sim] publish the frame in flight by then
         self._frame_stats = [0, 0.0, 0.0]   # frames, sum and max of (publication - stamp) [s sim]
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
-        lock_topics = v.lockstep_topics
-        if not all(isinstance(x, str) and x for x in lock_topics):
-            raise P.ParamError("parameter lockstep_topics=%r: expected a list of topic names"
-                               % (lock_topics,))
+        for name in ('lockstep_topics', 'lockstep_frame_topics'):
+            if not all(isinstance(x, str) and x for x in v[name]):
+                raise P.ParamError("parameter %s=%r: expected a list of topic names"
+                                   % (name, v[name]))
+        frame_topics = [t for t in v.lockstep_frame_topics if t not in v.lockstep_topics]
+        lock_topics = list(v.lockstep_topics) + frame_topics
         # the rate asked of the lockstep topics' publishers (simrate.request_rates; 0 =
         # every message): the lockstep needs a stamp per slack, not every 200 Hz /odom
         self.lockstep_rate = v.lockstep_rate
         # with lockstep topics: time starts once their publishers are connected to the
         # simulator and every subscriber of its topics is connected, or after this long
         self.startup_timeout = v.startup_timeout
-        self.lockstep = Lockstep(lock_topics, slack=v.lockstep_slack, timeout=v.lockstep_timeout)
+        self._frame_topics = frame_topics
+        self.lockstep = Lockstep(
+            lock_topics, slack=v.lockstep_slack, timeout=v.lockstep_timeout,
+            slacks={t: v.lockstep_slack + 1.0 / rates['camera_rate'] for t in frame_topics})
         self.timers["rtf"] = Periodic(1.0)
         # issue 15: a wheel without a finite command for this long [s sim] is set to 0
         self.command_timeout = CommandTimeout(v.command_timeout)
@@ -590,6 +602,7 @@ class SimNode:
                     self.renderer.collect()      # a frame of the old time line: drop it
                 self.sim.reset()
                 self.lockstep.reset()
+                self._count_frame_topics()
                 for timer in self.timers.values():
                     timer.reset()
                 self._pace_origin = None
@@ -632,6 +645,13 @@ class SimNode:
                               "%.1f ms (max) of simulated time after their stamps"
                               % (self.sim.camera_renderer, ", render process" if self.renderer
                                  else "", n, 1e3 * total / n, 1e3 * worst))
+
+    def _count_frame_topics(self):
+        """The frame lockstep topics with a publisher connected count from now: the
+        next frame is waited for even before the node's first result."""
+        connected = [topic for topic, sub in zip(self.lockstep.topics, self._lock_subs)
+                     if topic in self._frame_topics and sub.get_num_connections()]
+        self.lockstep.count_from(connected, self.sim.time)
 
     def _startup_barrier(self):
         """With lockstep topics, before time starts: wait until each lockstep topic's
@@ -681,6 +701,7 @@ class SimNode:
             if self._startup_barrier():
                 rospy.loginfo("sim: every node connected after %.1f s: time starts"
                               % (time.monotonic() - started))
+            self._count_frame_topics()
         self._pace_origin = None
         rtf_mark = (0.0, time.monotonic())
         # Between two events (a timer's tick, the frame in flight's deadline, a wheel

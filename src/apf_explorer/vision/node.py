@@ -23,7 +23,11 @@ Topics (relative names; launch/aruco.launch remaps ``image`` and ``camera_info``
   aruco_msgs/MarkerArray, which Debian lacks; this type keeps id and pose together and
   shows in rviz);
   ``~result`` (rgb8): the image with outlines, ids and axes, only built while subscribed;
-  ``~debug`` (mono8): the first adaptive-threshold image, only built while subscribed.
+  ``~debug`` (mono8): the first adaptive-threshold image, only built while subscribed;
+- publishes ``~processed`` (std_msgs/Header, not in aruco_ros): the header of every image
+  received, once its results are out (also for an image skipped or not searched): the
+  simulator's per-frame lockstep waits for it (sim ``lockstep_frame_topics``), so the
+  node is handed every frame however loaded the machine is.
 
 Like aruco_ros, an image is not processed at all while no output has a subscriber.
 """
@@ -35,7 +39,7 @@ import rospy
 import tf2_ros
 from geometry_msgs.msg import Vector3
 from sensor_msgs.msg import CameraInfo, Image
-from std_msgs.msg import ColorRGBA, UInt32MultiArray
+from std_msgs.msg import ColorRGBA, Header, UInt32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from apf_explorer import params
@@ -137,6 +141,9 @@ INTERFACE = Interface('aruco_marker_publisher', [
     publishes('~markers_list', 'std_msgs/UInt32MultiArray', "the ids seen, sorted; empty "
               "when none (aruco_ros's semantics; the navigation watches it for staleness)",
               rate='every processed frame'),
+    publishes('~processed', 'std_msgs/Header', "the header of every image received, once its "
+              "results are out (also a skipped one): the simulator's per-frame lockstep "
+              "(`lockstep_frame_topics`) waits for it", rate='every frame received'),
     publishes('~markers', 'visualization_msgs/MarkerArray', "per detection a label 'ArUco "
               "<id>' (0.3 m in front of the face) and a green cube at the marker's pose, "
               "in the camera frame or `reference_frame`", rate='frames with a marker'),
@@ -184,6 +191,7 @@ class ArucoMarkerPublisher(object):
         # small messages, once a frame: written from the image callback, no queue thread
         self.pub_list = synchronous_publisher('~markers_list', UInt32MultiArray)
         self.pub_markers = synchronous_publisher('~markers', MarkerArray)
+        self.pub_processed = synchronous_publisher('~processed', Header)
         self.pub_result = rospy.Publisher('~result', Image, queue_size=1)
         self.pub_debug = rospy.Publisher('~debug', Image, queue_size=1)
         self._tf_buffer = None
@@ -251,6 +259,12 @@ class ArucoMarkerPublisher(object):
                 self.pub_debug.get_num_connections() > 0)
 
     def _on_image(self, msg):
+        try:
+            self._process(msg)
+        finally:     # done with this frame: the simulator's lockstep may go on
+            self.pub_processed.publish(msg.header)
+
+    def _process(self, msg):
         start_cpu = time.thread_time()
         arrival = rospy.Time.now()
         stamp = msg.header.stamp
