@@ -65,12 +65,12 @@ min_otsu_std_dev: 5.0                # [grey levels] below: the cells are taken 
 perspective_remove_pixel_per_cell: 8 # [px] per cell in the rectified marker image;
                                      # tuned (OpenCV: 4): finer sampling of foreshortened
                                      # markers, 30 deg off axis read from 3.0 m instead of 2.25
-perspective_remove_ignored_margin_per_cell: 0.13  # [-] of a cell ignored at its margin;
-                                     # with the filtered camera (sim texture_filter
-                                     # anisotropic) use 0.3: a cell's blurred edges left
-                                     # out, 582 head-on reliable to 2.75 m instead of 2.0
-                                     # (dips at 2.25 m), 0 false detections; with nearest
-                                     # 0.3 reads the same table as 0.13 (README, ArUco)
+perspective_remove_ignored_margin_per_cell: 0.3   # [-] of a cell ignored at its margin;
+                                     # tuned (OpenCV: 0.13) for the filtered camera (sim
+                                     # texture_filter anisotropic): a cell's blurred edges
+                                     # left out, 582 head-on reliable to 2.75 m instead of
+                                     # 2.0 (dips at 2.25 m), 0 false detections; with
+                                     # nearest 0.3 reads the same table as 0.13 (README, ArUco)
 max_erroneous_bits_in_border_rate: 0.35  # [-] of the border bits that may be white
 error_correction_rate: 0.6           # [-] of the dictionary's correction capacity used
                                      # (DICT_ARUCO_ORIGINAL has none: ids must match exactly)

@@ -36,10 +36,18 @@ markers_stale_timeout: 2.0  # [s] simulated; the ArUco id list (one per 10 Hz ca
                          # stale_timeout does for /odom and /scan, and past max_stale_time
                          # ends the mission aborted: a dead detector is never not_found
                          # (longer than stale_timeout: a frame's detection may lag)
-markers_stale_wall: 2.0  # [s wall] ... and older than this in wall time too: the simulator
-                         # is not held for the detector (no lockstep), so at a real-time
-                         # factor of 3 a detector 0.4 s behind is 1.2 s behind in simulated
-                         # time; a dead one falls behind in both
+markers_stale_wall: 2.0  # [s wall] ... and older than this in wall time too: without the
+                         # frame lockstep (mission.launch lockstep_frame_topics:=[]) the
+                         # simulator is not held for the detector, so at a real-time factor
+                         # of 3 a detector 0.4 s behind is 1.2 s behind in simulated time; a
+                         # dead one falls behind in both
+marker_confirm_frames: 2 # [-] an ArUco id counts once listed in this many of the last
+                         # marker_confirm_window frames (1: at its first read, the report's).
+                         # A far marker seen near the image's edge (4.3 m, 28 deg off axis,
+                         # 2 px per cell) was once decoded as a neighbouring id of the
+                         # dictionary (582 as 577) in one frame, which ended room 1 unseen;
+                         # a marker in view is listed frame after frame
+marker_confirm_window: 5 # [-] ... camera frames (markers_list messages, one per frame)
 # Input messages with non-finite or absurd values are refused as missing data, counted
 # (refused_inputs in the result) and logged once per warn_period (apf_explorer.inputcheck):
 max_abs_position: 1000.0 # [m] an /odom position farther than this from the origin is absurd
@@ -210,6 +218,7 @@ profiles:
     side_clearance: 0.0
     escape_side_rule: report
     global_fallback: false   # issue 14's fallback and its new minimum tests are not the report's
+    marker_confirm_frames: 1 # every id at its first read, as the original
     oscillation_window: 0.0
     # kept from the default profile (no report counterpart; they only add safety):
     # max_wheel_speed (a motor limit; id 8 with it: 361 s, 0 contacts, odometry error

@@ -89,21 +89,18 @@ camera_renderer: raycast   # raycast: numpy, one planar ray per image column (si
                            # but for cylinders, 6-7.5 ms CPU a frame here (TinyRenderer
                            # 124-133 ms, loaded); the sim falls back to pybullet, with a log
                            # line, for a world of other shapes
-texture_filter: nearest    # raycast's texture sampling: nearest (TinyRenderer's nearest
+texture_filter: anisotropic # raycast's texture sampling: nearest (TinyRenderer's nearest
                            # texel) | anisotropic (rip-mapped bilinear, the footprint's own
-                           # shape) | trilinear (mip-mapped bilinear). nearest: unfiltered,
-                           # the pybullet renderer's image, markers read further than a
-                           # filtering renderer would; anisotropic: each pixel averages its
-                           # own footprint, long across a face seen obliquely, as a GPU's
-                           # anisotropic filtering (with it set the ArUco node's
-                           # perspective_remove_ignored_margin_per_cell to 0.3); trilinear:
-                           # GL_LINEAR_MIPMAP_LINEAR, one square level, blurs oblique faces
-                           # along the rows. Against TinyRenderer supersampled 8 x 8
-                           # anisotropic is the nearest of the three (test_texture_filter),
-                           # at the cost of trilinear. nearest by default: with anisotropic,
-                           # test_mission's mission for 582 once explored room 1 without
-                           # reading it (not_found); the exploration was tuned on nearest's
-                           # range (README, ArUco)
+                           # shape) | trilinear (mip-mapped bilinear). anisotropic: each
+                           # pixel averages its own footprint, long across a face seen
+                           # obliquely, as a GPU's anisotropic filtering (the ArUco node's
+                           # perspective_remove_ignored_margin_per_cell 0.3 goes with it);
+                           # against TinyRenderer supersampled 8 x 8 the nearest of the
+                           # three (test_texture_filter), 5.0 ms a frame against nearest's
+                           # 3.6 (bench/camera_cost). nearest: unfiltered, PyBullet's
+                           # renderer's image; markers read further than a filtering
+                           # renderer would (README, ArUco). trilinear: GL_LINEAR_MIPMAP_
+                           # LINEAR, one square level, blurs oblique faces along the rows
 camera_process: false      # true: render in a second process (the other core) while the
                            # simulation runs on; false: in the simulator's loop at the tick
 camera_latency: 0.005      # [s sim] with camera_process: a frame is published exactly this

@@ -15,6 +15,7 @@ import yaml
 
 from apf_explorer.inputcheck import Refusals
 from apf_explorer.navigation import node as navnode
+from apf_explorer.navigation.idconfirm import IdConfirmation
 
 from navconfig import CONFIG, default_mission, yaml_store
 
@@ -39,12 +40,15 @@ def nav(monkeypatch):
     monkeypatch.setattr(navnode.rospy, 'get_time', lambda: clock.t)
     monkeypatch.setattr(navnode.rospy, 'logwarn_throttle',
                         lambda period, text, *a: warnings.append(text))
+    monkeypatch.setattr(navnode.rospy, 'loginfo_throttle', lambda period, text, *a: None)
     node = navnode.NavigationNode.__new__(navnode.NavigationNode)
     node.cfg = navnode.read_params(yaml_store())
     node.warn_period = node.cfg['warn_period']
     node._lock = threading.Lock()
     node._odom = node._scan_msg = node._path_last = None
     node._ids = set()
+    node._confirm = IdConfirmation(node.cfg['marker_confirm_frames'],
+                                   node.cfg['marker_confirm_window'])
     node._path = Path()
     node._odom_name, node._scan_name, node._markers_name = ODOM, SCAN, MARKERS
     # wall time runs with simulated time here (a real-time run): the wall limit of the
@@ -149,7 +153,17 @@ def test_marker_ids_beyond_the_dictionary_are_refused(nav):
     nav._on_markers(ids(8, 5000))
     assert nav._ids == set() and nav.refusals.counts == {MARKERS: 1}
     nav._on_markers(ids(8))
+    nav._on_markers(ids(8))
     assert nav._ids == {8}
+
+
+def test_an_id_read_in_one_frame_only_is_not_acted_on(nav):
+    """A single misread frame (582 decoded as 577 at 4.3 m) does not reach the mission;
+    an id in 2 of the last 5 frames does; the misread is in the result's record."""
+    for frame in [(577,), (), (), (), (), (), (26,), (), (26,)]:
+        nav._on_markers(ids(*frame))
+    assert nav._ids == {26}
+    assert nav._confirm.unconfirmed() == {577: 1}
 
 
 # -- navigation: the ArUco id list watched like /odom and /scan ------------------------------

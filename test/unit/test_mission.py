@@ -382,6 +382,7 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     controller loops are ``planner`` and ``controller``."""
     import threading
     from apf_explorer import inputcheck
+    from apf_explorer.navigation.idconfirm import IdConfirmation
     from apf_explorer.navigation.safety import CatchUp, InputWatch
     node = navnode.NavigationNode.__new__(navnode.NavigationNode)
     node.mission, _ = default_mission(8)
@@ -393,6 +394,7 @@ def bare_node(monkeypatch, tmp_path, planner, controller):
     node._arrived = threading.Condition(node._lock)
     node.catchup = CatchUp(node.watch, ('/odom', '/scan'), 0.1, 1.0)
     node.refusals = inputcheck.Refusals()
+    node._confirm = IdConfirmation(2, 5)
     for name in ('p_left', 'p_right', 'p_status', 'p_result'):
         setattr(node, name, FakePublisher())
     node._planner_loop, node._controller_loop = planner, controller

@@ -79,6 +79,7 @@ from apf_explorer.interfaces import Interface, publishes, subscribes
 from apf_explorer.jsonio import write_json
 from apf_explorer.navigation.apf import ApfGains, ApfPlanner
 from apf_explorer.navigation.controller import IoLinController
+from apf_explorer.navigation.idconfirm import IdConfirmation
 from apf_explorer.navigation.mission import (ARUCO_ORIGINAL_MAX_ID, Mission, MissionConfig,
                                              Observation, Scan, parse_marker_id,
                                              parse_rooms)
@@ -153,8 +154,12 @@ SCHEMA = Schema('mobile_navigation_node', 'config/navigation.yaml', [
           " and past max_stale_time ends the mission aborted: a dead detector is never "
           "not_found (longer than stale_timeout: a frame's detection may lag)", above=0),
     Param('markers_stale_wall', 2.0, float, 's wall',
-          "... and older than this in wall time too: the simulator is not held for the "
-          "detector", above=0),
+          "... and older than this in wall time too", above=0),
+    Param('marker_confirm_frames', 2, int, '-',
+          "an ArUco id counts once listed in this many of the last marker_confirm_window "
+          "frames (1: at its first read, the report's)", minimum=1),
+    Param('marker_confirm_window', 5, int, '-',
+          "... camera frames (markers_list messages, one per frame)", minimum=1),
     Param('max_abs_position', 1000.0, float, 'm',
           "an /odom position farther than this from the origin is absurd", above=0),
     Param('max_input_speed', 10.0, float, 'm/s',
@@ -388,6 +393,10 @@ def read_params(get_param):
         if v['max_stale_time'] <= v[key]:
             raise params.ParamError("parameter ~max_stale_time=%r: expected more than "
                                     "~%s=%r [s]" % (v['max_stale_time'], key, v[key]))
+    if v['marker_confirm_frames'] > v['marker_confirm_window']:
+        raise params.ParamError("parameter ~marker_confirm_frames=%r: expected at most "
+                                "~marker_confirm_window=%r" % (v['marker_confirm_frames'],
+                                                               v['marker_confirm_window']))
     for key in ('odom_wait_age', 'scan_wait_age'):
         if v[key] >= v['stale_timeout']:
             raise params.ParamError("parameter ~%s=%r: expected less than ~stale_timeout="
@@ -542,7 +551,9 @@ class NavigationNode(object):
         self._scan_msg = None         # (t_receipt, LaserScan, pose at receipt)
         self._scan = None             # Scan built by the planner thread
         self._scan_stamp = None
-        self._ids = set()             # marker ids since the planner's last cycle
+        self._ids = set()             # marker ids (confirmed) since the planner's last cycle
+        self._confirm = IdConfirmation(cfg['marker_confirm_frames'],
+                                       cfg['marker_confirm_window'])
         self._cmd = None              # (latest mission Command, header stamp of its scan)
         self._odom_name = rospy.resolve_name('odom')
         self._scan_name = rospy.resolve_name('scan')
@@ -684,8 +695,14 @@ class NavigationNode(object):
             return
         now = rospy.get_time()
         with self._lock:
-            self._ids.update(int(i) for i in msg.data)
+            confirmed = self._confirm.update(msg.data)
+            self._ids.update(confirmed)
             self.watch.seen(self._markers_name, now)
+        if len(confirmed) < len(set(msg.data)):
+            rospy.loginfo_throttle(self.warn_period, "navigation: ids %s read, not (yet) in "
+                                   "%d of the last %d frames: not acted on" % (
+                                       sorted(set(msg.data) - set(confirmed)),
+                                       self._confirm.needed, self._confirm.window))
 
     # -- helpers ------------------------------------------------------------------------
     def _publish_status(self):
@@ -1000,6 +1017,8 @@ class NavigationNode(object):
         result = self.mission.result(wall)
         with self._lock:
             result['refused_inputs'] = dict(self.refusals.counts)
+            result['unconfirmed_ids'] = {str(k): v for k, v in
+                                         sorted(self._confirm.unconfirmed().items())}
             result['input_stops'] = self.watch.stops
             result['input_waits'] = {'cycles': self.catchup.waits,
                                      'wall_s': round(self.catchup.waited, 3),

@@ -5,7 +5,9 @@ is for people).
 
 :class:`MissionResult` is the record the mission fills; :data:`FIELDS` its schema (name,
 JSON type, meaning), checked by :func:`parse` on the reading side. The node adds
-``refused_inputs``, ``input_stops`` and ``input_waits``; the supervisor adds
+``refused_inputs``, ``unconfirmed_ids`` ({id: frames} read but never confirmed:
+:mod:`apf_explorer.navigation.idconfirm`), ``input_stops`` and ``input_waits``; the
+supervisor adds
 ``contacts``, ``run_dir`` and, when it ended the mission itself, ``failed_node``: extra
 keys are kept as they are.
 """

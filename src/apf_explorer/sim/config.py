@@ -41,7 +41,7 @@ ENGINE_PARAMS = (
     Param('camera_far', 20.0, float, 'm', "far clipping distance", above=0),
     Param('camera_renderer', 'raycast', str, '', "raycast: numpy, one planar ray per image "
           "column (sim/raycam.py) | pybullet: TinyRenderer", choices=('raycast', 'pybullet')),
-    Param('texture_filter', 'nearest', str, '', "raycast's texture sampling: nearest "
+    Param('texture_filter', 'anisotropic', str, '', "raycast's texture sampling: nearest "
           "(TinyRenderer's nearest texel) | anisotropic (rip-mapped bilinear, the footprint's "
           "own shape) | trilinear (mip-mapped bilinear)",
           choices=('nearest', 'trilinear', 'anisotropic')),

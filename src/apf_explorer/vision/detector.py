@@ -78,7 +78,7 @@ DETECTOR_PARAMS = (
           "uniform", minimum=0.0, maximum=255.0),
     Param("perspective_remove_pixel_per_cell", 8, int, "px", "per cell in the rectified "
           "marker image", minimum=1, maximum=100),
-    Param("perspective_remove_ignored_margin_per_cell", 0.13, float, "-", "of a cell ignored "
+    Param("perspective_remove_ignored_margin_per_cell", 0.3, float, "-", "of a cell ignored "
           "at its margin", minimum=0.0, maximum=0.49),
     Param("max_erroneous_bits_in_border_rate", 0.35, float, "-", "of the border bits that "
           "may be white", minimum=0.0, maximum=1.0),
