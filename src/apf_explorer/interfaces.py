@@ -121,9 +121,11 @@ class Interface:
         return iter(self.entries)
 
     def with_clock(self):
-        """The entries, after the /clock subscription rospy (or roscpp) makes itself."""
+        """The entries, after the /clock subscription rospy (or roscpp) makes itself
+        (unless the node declares its own: a callback on the same subscription)."""
+        own = any(e.direction == SUBSCRIBES and e.name == '/clock' for e in self.entries)
         extra = [subscribes('/clock', CLOCK_TYPE, "simulated time (/use_sim_time)")] \
-            if self.sim_time else []
+            if self.sim_time and not own else []
         return extra + self.entries
 
 

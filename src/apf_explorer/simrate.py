@@ -57,24 +57,21 @@ class SimTicker:
     def _index_at(self, t):
         return int(math.floor(t / self.period + 1e-6))
 
-    def wait(self):
-        cond = rospy.rostime.get_rostime_cond()
-        while True:
-            now = rospy.get_time()
-            if self._last_now is not None and now < self._last_now:
-                before = self._last_now
-                self.reset()
-                raise TimeJumpedBack("simulated time moved back from %.3f to %.3f s"
-                                     % (before, now))
-            self._last_now = now
-            if self._next is None:
-                self._next = self._index_at(now) + 1
-            if now + 1e-9 >= self._next * self.period or rospy.is_shutdown():
-                break
-            with cond:
-                cond.wait(0.2)
-        if rospy.is_shutdown():
-            raise rospy.ROSInterruptException("shutdown")
+    def due(self, now):
+        """The stamps (rospy.Time) of the ticks due at simulated time ``now`` [s] and not
+        yet returned, oldest first, at most ``max_catch_up`` seconds of them (the rest
+        counted in ``skipped``); [] before the next tick. Raises :class:`TimeJumpedBack`
+        when ``now`` is earlier than the last call's (and starts again)."""
+        if self._last_now is not None and now < self._last_now:
+            before = self._last_now
+            self.reset()
+            raise TimeJumpedBack("simulated time moved back from %.3f to %.3f s"
+                                 % (before, now))
+        self._last_now = now
+        if self._next is None:
+            self._next = self._index_at(now) + 1
+        if now + 1e-9 < self._next * self.period:
+            return []
         last_due = self._index_at(now)
         first = self._next
         if last_due - first + 1 > self.max_ticks:
@@ -82,6 +79,21 @@ class SimTicker:
             first = last_due - self.max_ticks + 1
         self._next = last_due + 1
         return [rospy.Time.from_sec(i * self.period) for i in range(first, last_due + 1)]
+
+    def wait(self):
+        """Block until the next tick; returns :meth:`due`'s stamps."""
+        cond = rospy.rostime.get_rostime_cond()
+        while True:
+            stamps = self.due(rospy.get_time())
+            if stamps:
+                break
+            if rospy.is_shutdown():
+                raise rospy.ROSInterruptException("shutdown")
+            with cond:
+                cond.wait(0.2)
+        if rospy.is_shutdown():
+            raise rospy.ROSInterruptException("shutdown")
+        return stamps
 
 
 def _now_ns():

@@ -233,3 +233,16 @@ def test_sim_rate_raises_as_rospy_when_time_moves_back(sim_clock, monkeypatch):
         rate.sleep()
     with pytest.raises(ValueError):
         SimRate(0.0)
+
+
+def test_due_returns_each_tick_once_without_blocking():
+    ticker = SimTicker(200.0)
+    assert ticker.due(1.0) == []                 # the first call sets the grid
+    assert ticker.due(1.004) == []
+    assert [t.to_sec() for t in ticker.due(1.005)] == pytest.approx([1.005])
+    assert ticker.due(1.005) == []               # the same clock again: nothing new
+    # a stall: the missed ticks, each with its own stamp
+    assert [t.to_sec() for t in ticker.due(1.0201)] == pytest.approx([1.01, 1.015, 1.02])
+    with pytest.raises(TimeJumpedBack):
+        ticker.due(0.5)
+    assert ticker.due(0.5) == []                 # started again on the new time line

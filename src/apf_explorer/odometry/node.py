@@ -28,6 +28,7 @@ import threading
 import rospy
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
@@ -138,6 +139,9 @@ INTERFACE = Interface('odometry', [
                "[left, right] [rad/s] (read from the bytes)"),
     subscribes('imu', 'sensor_msgs/Imu', "the yaw source: only the orientation is read",
                when='`yaw_source` imu'),
+    subscribes('/clock', 'rosgraph_msgs/Clock', "rospy's own simulated clock (odometry.launch "
+               "remaps it to the simulator's 200 Hz /sim/fine_clock): the node's cycles run "
+               "as it arrives, one per tick of `{rate}`"),
     subscribes('faults/schedule', 'std_msgs/String', "the fault injector's schedule: no "
                "odom and no tf during its odom_loss windows"),
     publishes('odom', 'nav_msgs/Odometry', "the pose estimate (RK2, report eqs. 8-13): "
@@ -390,9 +394,18 @@ class OdometryNode(object):
         """Run the periodic loop until shutdown; survive simulated time jumping back.
 
         One cycle per tick of simulated time (apf_explorer.simrate): after a stall the
-        missed ticks are run with their own stamps, so /odom keeps its 200 Hz.
+        missed ticks are run with their own stamps, so /odom keeps its 200 Hz. Under
+        simulated time the cycles run in the thread that receives the clock, right
+        after rospy has set its time from it (this node's callback on rospy's own /clock
+        subscription, which the launch remaps to the simulator's 200 Hz clock): no other
+        thread is woken 200 times a simulated second to run them.
         """
         ticker = SimTicker(self.rate)
+        if rospy.get_param('/use_sim_time', False):
+            self._ticker = ticker
+            self._clock_sub = rospy.Subscriber('/clock', Clock, self._on_clock, queue_size=1)
+            rospy.spin()
+            return
         while not rospy.is_shutdown():
             try:
                 stamps = ticker.wait()
@@ -403,6 +416,16 @@ class OdometryNode(object):
                 break
             for stamp in stamps:
                 self.update(stamp)
+
+    def _on_clock(self, msg):
+        clock = msg.clock
+        try:
+            stamps = self._ticker.due(clock.secs + 1e-9 * clock.nsecs)
+        except TimeJumpedBack as jump:
+            self.reset(str(jump))
+            return
+        for stamp in stamps:
+            self.update(stamp)
 
 
 def _main():
