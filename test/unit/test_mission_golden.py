@@ -31,8 +31,9 @@ import pytest
 from apf_explorer.navigation.mission import Observation, Room, Scan
 
 from kinematic_world import LASER_POSE, Geometry, lidar_ranges, run_mission
-from test_mission import (IDEAL_MARKERS, ROOMS, WORLD, default_mission, fallback_mission,
-                          free_scan, ideal_move, ideal_scan, raster, two_gap_grid, u_trap)
+from idealrobot import (IDEAL_MARKERS, WORLD, fallback_mission, hold, ideal_move, ideal_scan,
+                        raster, two_gap_grid, u_trap)
+from navconfig import ROOMS, default_mission
 
 GOLDEN = os.path.join(os.path.dirname(__file__), 'data', 'mission_golden.json')
 REGEN = os.environ.get('MISSION_GOLDEN_REGEN') == '1'
@@ -108,15 +109,6 @@ def scripted_run(mission, markers=None, geometry=None, t_max=600.0, dt=0.01, see
         k += 1
     for _ in range(3):                 # a done mission only stops
         mission.step(Observation(k * dt, (x, y, yaw), vel, scan, (), dt))
-
-
-def hold_at(mission, pos, t, seconds, dt=0.01):
-    pose = (float(pos[0]), float(pos[1]), 0.0)
-    scan = free_scan(pose)
-    for _ in range(int(round(seconds / dt))):
-        mission.step(Observation(t, pose, (0.0, 0.0), scan, (), dt))
-        t += dt
-    return t
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -232,12 +224,12 @@ def sc_two_gaps_met_twice(avoid):
     rec = Recorder(m)
     win = m.cfg.oscillation_window
     stuck = np.array([3.4, 2.0])
-    t = hold_at(m, stuck, 0.0, win + 1.0)
-    t = hold_at(m, stuck + (0.1, 0.05), t, win + 1.0)
-    t = hold_at(m, np.array([1.5, 2.0]), t, 0.5)
-    t = hold_at(m, np.array([4.6, 4.5]), t, 1.0)         # through the far gap: released?
-    t = hold_at(m, np.array([3.5, 2.1]), t, win + 1.0)   # back at the minimum: revisit
-    hold_at(m, np.array([6.5, 2.0]), t, 1.0)             # at the goal: home
+    t = hold(m, stuck, 0.0, win + 1.0)
+    t = hold(m, stuck + (0.1, 0.05), t, win + 1.0)
+    t = hold(m, np.array([1.5, 2.0]), t, 0.5)
+    t = hold(m, np.array([4.6, 4.5]), t, 1.0)         # through the far gap: released?
+    t = hold(m, np.array([3.5, 2.1]), t, win + 1.0)   # back at the minimum: revisit
+    hold(m, np.array([6.5, 2.0]), t, 1.0)             # at the goal: home
     return rec
 
 
@@ -248,10 +240,10 @@ def sc_two_gaps_release_revisit():
     rec = Recorder(m)
     win = m.cfg.oscillation_window
     stuck = np.array([3.4, 2.0])
-    t = hold_at(m, stuck, 0.0, win + 1.0)                # a detour through the near gap
-    t = hold_at(m, np.array([4.7, 2.0]), t, 1.0)         # past the wall: released
-    t = hold_at(m, stuck, t, win + 1.0)                  # back at the minimum: revisit
-    hold_at(m, np.array([6.5, 2.0]), t, 1.0)
+    t = hold(m, stuck, 0.0, win + 1.0)                # a detour through the near gap
+    t = hold(m, np.array([4.7, 2.0]), t, 1.0)         # past the wall: released
+    t = hold(m, stuck, t, win + 1.0)                  # back at the minimum: revisit
+    hold(m, np.array([6.5, 2.0]), t, 1.0)
     return rec
 
 

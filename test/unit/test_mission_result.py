@@ -6,7 +6,8 @@ import pytest
 
 from apf_explorer.navigation import result as mission_result
 
-from test_mission import IDEAL_MARKERS, default_mission, ideal_run
+from idealrobot import IDEAL_MARKERS, ideal_run
+from navconfig import default_mission
 
 
 @pytest.mark.parametrize("target, outcome", [(26, 'found'), (99, 'not_found')])
