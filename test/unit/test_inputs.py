@@ -81,14 +81,22 @@ def raw_odom(x=1.0, y=2.0, q=(0.0, 0.0, 0.0, 1.0), vx=0.5, stamp=10.0):
     return raw
 
 
-def scan_msg(ranges, stamp=10.0):
+def scan_msg(ranges, stamp=10.0, **fields):
+    """A serialised LaserScan (what the node's raw subscriber gets); ``fields`` override
+    its own (e.g. range_max=NAN)."""
     import rospy
     from sensor_msgs.msg import LaserScan
     n = len(ranges)
     msg = LaserScan(angle_min=-1.57, angle_max=1.57, angle_increment=3.14 / (n - 1),
                     range_min=0.1, range_max=30.0, ranges=list(ranges))
     msg.header.stamp = rospy.Time.from_sec(stamp)
-    return msg
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    raw = type('Raw', (), {})()
+    raw._buff = buf.getvalue()
+    return raw
 
 
 def ids(*values):
@@ -140,13 +148,12 @@ def test_mostly_nan_scan_is_refused_all_inf_scan_is_open_space(nav):
 
 
 def test_scan_with_absurd_header_is_refused(nav):
-    bad = scan_msg([1.0] * 720)
-    bad.range_max = NAN
-    nav._on_scan(bad)
-    bad = scan_msg([1.0] * 720)
-    bad.angle_increment = 0.0
-    nav._on_scan(bad)
-    assert nav._scan_msg is None and nav.refusals.counts == {SCAN: 2}
+    nav._on_scan(scan_msg([1.0] * 720, range_max=NAN))
+    nav._on_scan(scan_msg([1.0] * 720, angle_increment=0.0))
+    truncated = scan_msg([1.0] * 720)
+    truncated._buff = truncated._buff[:200]
+    nav._on_scan(truncated)
+    assert nav._scan_msg is None and nav.refusals.counts == {SCAN: 3}
 
 
 def test_marker_ids_beyond_the_dictionary_are_refused(nav):

@@ -69,7 +69,6 @@ import numpy as np
 import rospy
 from geometry_msgs.msg import Point, PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
-from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, Float64, String, UInt32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -491,7 +490,7 @@ _TF = "the laser's pose (once) and map -> odom with each /map (read raw)"
 INTERFACE = Interface('mobile_navigation_node', [
     subscribes('odom', 'nav_msgs/Odometry', "the only localisation (read from the bytes; "
                "asked at `odom_rate`, 0: every message)"),
-    subscribes('scan', 'sensor_msgs/LaserScan', "the APF's obstacles"),
+    subscribes('scan', 'sensor_msgs/LaserScan', "the APF's obstacles (read from the bytes)"),
     subscribes(MARKERS_TOPIC, 'std_msgs/UInt32MultiArray', "every id listed counts; watched "
                "for staleness like /odom and /scan"),
     subscribes('map', 'nav_msgs/OccupancyGrid', "the grid of the global fallback (issue 14)",
@@ -548,7 +547,8 @@ class NavigationNode(object):
         self._lock = threading.Lock()
         self._arrived = threading.Condition(self._lock)   # notified on /odom and /scan
         self._odom = None             # (t_receipt, x, y, yaw, vx_world, vy_world)
-        self._scan_msg = None         # (t_receipt, LaserScan, pose at receipt)
+        self._scan_msg = None         # (t_receipt, rawmsg.LaserScanFields, pose at receipt,
+                                      #  header stamp [s])
         self._scan = None             # Scan built by the planner thread
         self._scan_stamp = None
         self._ids = set()             # marker ids (confirmed) since the planner's last cycle
@@ -598,7 +598,7 @@ class NavigationNode(object):
         self.p_path = rospy.Publisher('navigation/odom_path', Path, queue_size=1, latch=True)
         # /odom (200 Hz) raw: the pose and twist are read from the bytes (apf_explorer.rawmsg)
         rospy.Subscriber('odom', rospy.AnyMsg, self._on_odom, queue_size=20, tcp_nodelay=True)
-        rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=2, tcp_nodelay=True)
+        rospy.Subscriber('scan', rospy.AnyMsg, self._on_scan, queue_size=2, tcp_nodelay=True)
         rospy.Subscriber(MARKERS_TOPIC, UInt32MultiArray, self._on_markers, queue_size=20)
         if m['global_fallback']:      # issue 14: the grid for the global fallback
             rospy.Subscriber('map', numpy_msg(OccupancyGrid), self._on_map, queue_size=1)
@@ -650,7 +650,14 @@ class NavigationNode(object):
             line = self.refusals.refuse(name, problem)
         rospy.logwarn_throttle(self.warn_period, "navigation: " + line)
 
-    def _on_scan(self, msg):
+    def _on_scan(self, raw):
+        # read from the bytes (apf_explorer.rawmsg): the ranges as one numpy view, the
+        # same float32 values genpy's tuple would hold, at a tenth of its cost
+        try:
+            msg = rawmsg.read_scan(raw._buff)
+        except rawmsg.RawMessageError as err:
+            self._refuse(self._scan_name, "malformed: %s" % err)
+            return
         problem = inputcheck.scan_problem(msg.ranges, msg.angle_min, msg.angle_increment,
                                           msg.range_min, msg.range_max,
                                           self.cfg['min_valid_fraction'])
@@ -658,10 +665,11 @@ class NavigationNode(object):
             self._refuse(self._scan_name, problem)
             return
         now = rospy.get_time()
+        stamp = float(msg.stamp_secs) + float(msg.stamp_nsecs) / 1e9   # as Time.to_sec
         with self._lock:
             odom = self._odom
-            self._scan_msg = (now, msg, None if odom is None else odom[1:4])
-            self.watch.seen(self._scan_name, now, msg.header.stamp.to_sec())
+            self._scan_msg = (now, msg, None if odom is None else odom[1:4], stamp)
+            self.watch.seen(self._scan_name, now, stamp)
             self.catchup.seen(self._scan_name)
             self._arrived.notify_all()
 
@@ -790,7 +798,7 @@ class NavigationNode(object):
         if not self._wait_inputs(need_scan=True):
             return
         with self._lock:
-            frame = self._scan_msg[1].header.frame_id
+            frame = self._scan_msg[1].frame_id
         self._laser_pose = self._lookup_laser(frame)
         rospy.loginfo("navigation: lidar %s at (%.3f, %.3f, %.3f) in %s", frame,
                       self._laser_pose[0], self._laser_pose[1], self._laser_pose[2],
@@ -849,14 +857,13 @@ class NavigationNode(object):
             scan_msg = self._scan_msg
             ids = tuple(sorted(self._ids))
             self._ids.clear()
-        stamp, msg, pose = scan_msg
+        stamp, msg, pose, header_stamp = scan_msg
         if stamp != self._scan_stamp:
             self._scan_stamp = stamp
             self._scan = Scan(msg.ranges, msg.angle_min, msg.angle_increment,
                               pose if pose is not None else (x, y, yaw), self._laser_pose,
                               msg.range_min, msg.range_max, stamp=stamp)
-        return (Observation(now, (x, y, yaw), (vx, vy), self._scan, ids, dt),
-                msg.header.stamp.to_sec())
+        return (Observation(now, (x, y, yaw), (vx, vy), self._scan, ids, dt), header_stamp)
 
     # -- controller thread ------------------------------------------------------------
     def controller_loop(self):
