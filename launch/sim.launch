@@ -25,6 +25,12 @@
          command="rosrun apf_explorer check_config sim.launch $(arg config)"/>
 
   <param name="/use_sim_time" value="true"/>
+  <!-- roscore's rosout subscribes to /clock under simulated time, yet stamps nothing with
+       it (it forwards each log message with its own header): /clock at 1 Hz to it
+       (apf_explorer.simrate: the simulator's publisher reads a subscriber's
+       ~subscribe_rates as it connects), 99 sends per simulated second fewer; every other
+       subscriber gets every tick. -->
+  <param name="/rosout/subscribe_rates" value='{"/clock": 1.0}'/>
   <include file="$(find apf_explorer)/launch/robot_description.launch"/>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">

@@ -274,6 +274,7 @@ class CostTable:
     speed_during: Optional[float] = None  # its mean in the window (SpeedSampler)
     bench_cpu: Optional[float] = None     # [s CPU] the benchmark process's own
     others_cpu: float = 0.0               # [s CPU] processes outside the stack (others_cpu)
+    profiles: dict = field(default_factory=dict)   # {label: py-spy raw file} (--profile)
 
     @property
     def accounting(self):
@@ -577,15 +578,19 @@ def clock_seconds(buff):
     return secs + nsecs * 1e-9
 
 
-def measure(run, start, duration, wall_timeout, expected=()):
+def measure(run, start, duration, wall_timeout, expected=(), profiler=None):
     """Snapshots of ``run``'s nodes at simulated ``start`` and ``start + duration``;
     returns (CostTable, nodes, notes). The node list is taken at ``start`` (every node
-    is up by then; ``expected`` names are checked and missing ones noted)."""
+    is up by then; ``expected`` names are checked and missing ones noted).
+    ``profiler(nodes)``, if given, makes a started
+    :class:`apf_explorer.bench.profile.Profiler` at the window's start, stopped at its
+    end; its profiles are then in ``table.profiles`` ({label: path})."""
     notes = []
     speed0 = reference_speed()          # before the window: it takes a moment of CPU
     if not run.wait_sim(start, wall_timeout, "start of the window"):
         raise RuntimeError("the launch ended before simulated time %.1f s" % start)
     nodes = run.nodes()
+    recorder = profiler(nodes) if profiler is not None else None
     t0, w0 = run.sim_time, time.monotonic()
     m0, own0 = machine_busy(), time.process_time()
     before = snapshot(nodes)
@@ -601,6 +606,9 @@ def measure(run, start, duration, wall_timeout, expected=()):
     t1, w1 = run.sim_time, time.monotonic()
     m1, own1 = machine_busy(), time.process_time()
     rest1 = outside(read_all(), run.roots(), me)
+    profiles = recorder.stop() if recorder is not None else {}
+    if recorder is not None:
+        notes.extend(recorder.notes)
     if not reached:
         notes.append("the launch ended at %.1f s simulated, before the window's end" % t1)
     names = {n.node for n in nodes}
@@ -614,6 +622,7 @@ def measure(run, start, duration, wall_timeout, expected=()):
     table.others_cpu = others_cpu(rest0, rest1)
     table.speed = (speed0, reference_speed())
     table.speed_during = sampler.mean()
+    table.profiles = profiles
     return table, nodes, notes
 
 

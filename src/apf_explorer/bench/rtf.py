@@ -14,6 +14,12 @@ window (/proc/stat's busy time against the rows plus this benchmark's own CPU: t
 within 10 % when nothing else runs). Writes bench/results/rtf.json; exit status 1 when a
 budget or the real-time factor is missed, 0 when every goal is met.
 
+With --profile, py-spy samples every Python node through the window
+(apf_explorer.bench.profile): each node's collapsed stacks and flame graph (SVG) go to
+<logs>/profile/, and its costliest functions are printed under the table. py-spy's own
+CPU counts as other processes; the profiled nodes pay a little for the sampling, so
+compare the costs of unprofiled runs.
+
 On a machine shared with other work the real-time factor varies with their load; the
 CPU seconds per simulated second of each node is the figure to compare.
 """
@@ -29,6 +35,11 @@ def parse_args(argv):
     perf.add_window_args(ap, 2.0, " (start-up costs are not per simulated second; default 2)")
     ap.add_argument("--record", action="store_true",
                     help="record the mission bag as mission.launch record:=true does")
+    ap.add_argument("--profile", action="store_true",
+                    help="profile every Python node with py-spy through the window "
+                         "(flame graphs in <logs>/profile/)")
+    ap.add_argument("--profile-rate", type=int, default=100, metavar="HZ",
+                    help="py-spy's samples per second with --profile (default 100)")
     perf.add_output_args(ap, "rtf.json")
     ap.add_argument("--launch-arg", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra mission.launch argument (repeatable)")
@@ -37,7 +48,7 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    from apf_explorer.bench import perf
+    from apf_explorer.bench import perf, profile
     from apf_explorer.errors import UserError
     from apf_explorer.jsonio import write_json
     extra = {}
@@ -51,11 +62,19 @@ def main(argv=None):
                        rviz="false", mapping="true",
                        record="true" if args.record else "false", run_dir=run_dir)
     launch_args.update(extra)
+    profiler = None
+    if args.profile:
+        py_spy = profile.py_spy_path()          # missing: one line before anything starts
+        profile_dir = os.path.join(run_dir, "profile")
+
+        def profiler(nodes):
+            return profile.Profiler(nodes, profile_dir, args.profile_rate, py_spy).start()
     machine_start = perf.machine_info()
     with perf.StackRun("mission.launch", log_dir=os.path.join(run_dir, "ros"),
                        **launch_args) as run:
         table, nodes, notes = perf.measure(run, args.warmup, args.duration,
-                                           args.wall_timeout, perf.EXPECTED_NODES)
+                                           args.wall_timeout, perf.EXPECTED_NODES,
+                                           profiler)
     machine = perf.machine_info()
     machine["loadavg_start"] = machine_start["loadavg"]
     for line in perf.format_table(table, machine):
@@ -63,12 +82,21 @@ def main(argv=None):
     print()
     for line in perf.format_budgets(table):
         print(line)
+    if table.profiles:
+        print()
+        print("profiles (py-spy, %d Hz; own: samples with the function running, incl: "
+              "with it on the stack):" % args.profile_rate)
+        for line in profile.write_reports(table.profiles):
+            print(line)
+        print("flame graphs: %s/*.svg" % profile_dir)
+        notes.append("profiled run: py-spy's CPU counts as other processes and the nodes "
+                     "pay for the sampling; compare unprofiled runs")
     for n in notes:
         print("note: " + n)
     missed = perf.verdicts(table)
     out = perf.table_json(table, machine, {
         "launch": "mission.launch", "launch_args": launch_args, "warmup_s": args.warmup,
-        "notes": notes, "logs": run_dir})
+        "notes": notes, "logs": run_dir, "profiles": table.profiles})
     write_json(args.out, out)
     print("wrote %s (logs in %s)" % (args.out, run_dir))
     if missed:
