@@ -23,7 +23,7 @@ FILE_SECONDS = {
     "test_odometry.py": 40, "test_aruco.py": 39, "test_navigation.py": 38,
     "test_rostest.py": 34, "test_user_services.py": 25, "test_mapping.py": 23,
     "test_sim.py": 22, "test_time_jump.py": 19, "test_readme_by_hand.py": 17,
-    "test_rviz.py": 17, "test_inputs.py": 15, "test_bench_rtf.py": 15,
+    "test_rviz.py": 17, "test_inputs.py": 15, "test_bench_rtf.py": 30,
     "test_own_world.py": 13, "test_sim_camera_and_errors.py": 13,
     "test_frame_lockstep.py": 18, "test_launch_files.py": 9, "test_lockstep.py": 7,
     "test_generated_worlds.py": 6,

@@ -41,3 +41,31 @@ def test_rtf_rows_agree_with_the_machines_accounting(tmp_path):
     assert {n["node"] for n in result["nodes"]} == {
         label for b in result["budgets"] for label in b["rows"]}
     assert (proc.returncode == 1) == bool(result["missed"])
+
+
+def test_profile_writes_a_flame_graph_and_the_top_functions_of_every_python_node(tmp_path):
+    """bench/rtf --profile: py-spy on each Python node through the window; the profiles,
+    their flame graphs and the printed top functions (the figures need no idle machine)."""
+    import xml.etree.ElementTree as ET
+    from apf_explorer.bench import profile
+    out = tmp_path / "rtf.json"
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench", "rtf"), "--warmup", "3",
+         "--duration", "5", "--profile", "--out", str(out)],
+        stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=WALL_LIMIT)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    result = json.loads(out.read_text())
+    profiles = result["profiles"]
+    assert {"sim", "odometry", "slam_gmapping"} <= set(profiles), (profiles, result["notes"])
+    assert any(n.startswith("robot_state_publisher: not a CPython process")
+               for n in result["notes"]), result["notes"]
+    for label, path in profiles.items():
+        assert os.path.dirname(path) == os.path.join(result["logs"], "profile")
+        stacks = profile.read_collapsed(path)
+        assert sum(stacks.values()) > 0, label
+        with open(path[:-4] + ".svg") as fh:
+            ET.fromstring(fh.read())
+        assert "\n%s: %d samples\n" % (label, sum(stacks.values())) in proc.stdout
+    assert "profiles (py-spy, 100 Hz" in proc.stdout
+    sim = profile.top_functions(profile.read_collapsed(profiles["sim"]), 50)
+    assert any("apf_explorer/sim/" in f for f, *_ in sim), sim
