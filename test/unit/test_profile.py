@@ -121,3 +121,44 @@ def test_a_running_python_process_is_profiled_an_idle_and_a_native_one_noted(tmp
     assert lines[0].startswith("busy node: ")
     with open(written["busy node"][:-4] + ".svg") as fh:
         ET.fromstring(fh.read())
+
+
+@pytest.mark.parametrize("rate", ["0", "5000"])
+def test_bench_rtf_refuses_a_profile_rate_out_of_range(rate, capsys):
+    from apf_explorer.bench import rtf
+    with pytest.raises(SystemExit) as exc:
+        rtf.parse_args(["--profile", "--profile-rate", rate])
+    assert exc.value.code == 2
+    assert "--profile-rate must be 1 to 1000" in capsys.readouterr().err
+
+
+class _Run:
+    """A stack whose window never ends: wait_sim fails at the window's end."""
+    sim_time = 5.0
+
+    def wait_sim(self, t, wall_timeout, what):
+        if what == "end of the window":
+            raise RuntimeError("the stack died")
+        return True
+
+    def nodes(self):
+        return []
+
+    def roots(self):
+        return ()
+
+
+def test_a_window_that_fails_stops_its_profiler():
+    from apf_explorer.bench import perf
+    stopped = []
+
+    class Recorder:
+        notes = []
+
+        def stop(self):
+            stopped.append(True)
+            return {}
+
+    with pytest.raises(RuntimeError, match="the stack died"):
+        perf.measure(_Run(), 2.0, 1.0, 10.0, profiler=lambda nodes: Recorder())
+    assert stopped == [True]

@@ -600,6 +600,10 @@ def measure(run, start, duration, wall_timeout, expected=(), profiler=None):
     sampler.start()
     try:
         reached = run.wait_sim(t0 + duration, wall_timeout, "end of the window")
+    except BaseException:
+        if recorder is not None:        # no py-spy left sampling behind an error
+            recorder.stop()
+        raise
     finally:
         sampler.stop()
     after = snapshot(nodes)

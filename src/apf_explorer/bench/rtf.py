@@ -43,7 +43,11 @@ def parse_args(argv):
     perf.add_output_args(ap, "rtf.json")
     ap.add_argument("--launch-arg", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra mission.launch argument (repeatable)")
-    return perf.parse_window_args(ap, argv)
+    args = perf.parse_window_args(ap, argv)
+    if not 1 <= args.profile_rate <= 1000:
+        ap.error("--profile-rate must be 1 to 1000 samples per second, got %d"
+                 % args.profile_rate)
+    return args
 
 
 def main(argv=None):
