@@ -32,9 +32,10 @@ base_frame: robot_footprint  # child frame of the ground truth
 lockstep_topics: []        # hold simulated time while one of these topics' header stamps
                            # lags by more than the slack; empty: free running
 lockstep_frame_topics: []  # lockstep topics published once per camera frame (a vision
-                           # node's frame-processed stamp): their slack is one camera period
-                           # more, so such a node is never sent a frame while it is two
-                           # behind and its one-frame queue drops none. mission.launch sets
+                           # node's frame-processed stamp; not also in lockstep_topics):
+                           # their slack is one camera period more, so time is held the
+                           # slack past the frame the node is working on, and its
+                           # one-frame queue drops none. mission.launch sets
                            # the ArUco node's ~processed: every frame is detected, as on an
                            # idle machine, however loaded the machine is
 lockstep_slack: 0.02       # [s sim] how far the simulator may run ahead of each topic

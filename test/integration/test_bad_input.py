@@ -204,6 +204,8 @@ def test_bad_world_through_the_demo(tmp_path):
 # ------------------------------------------------------------------ node parameters
 NODE_CASES = [   # (executable, arguments, what the line names, exit status)
     ("sim", ["_scan_rate:=-5"], "~scan_rate=-5.0: expected > 0", 2),
+    ("sim", ["_lockstep_frame_topics:=[/a/processed]", "_lockstep_topics:=[/odom, /a/processed]"],
+     "parameters lockstep_topics and lockstep_frame_topics both list /a/processed", 2),
     ("odometry", ["_wheel_radius:=abc"], "~wheel_radius='abc': expected a number", 2),
     ("aruco_marker_publisher", ["_corner_refinement:=XYZ"],
      "~corner_refinement='XYZ': expected one of 'NONE', 'SUBPIX', 'CONTOUR', 'APRILTAG'", 2),
@@ -224,7 +226,8 @@ NODE_CASES = [   # (executable, arguments, what the line names, exit status)
 @pytest.mark.parametrize("node,args,expected,status", NODE_CASES,
                          ids=["%s%s" % (c[0], c[1][0]) for c in NODE_CASES])
 def test_bad_parameter_is_one_line_and_nonzero(ros_env, node, args, expected, status):
-    name = "bad_%s_%d" % (node, os.getpid())
+    # a name per case: a private parameter a case set stays on the master
+    name = "bad_%s_%d_%d" % (node, os.getpid(), NODE_CASES.index((node, args, expected, status)))
     ros_args = ["__name:=%s" % name] if args[0].startswith("_") else []
     command = [os.path.join(PKG, node)] if node.startswith("bench/") else [
         "rosrun", "apf_explorer", node]

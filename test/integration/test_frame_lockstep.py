@@ -3,8 +3,9 @@
 A vision node slower than the simulator (here this test, 0.4 s of wall time per frame,
 while the simulator runs as fast as it can) is handed every camera frame when its
 frame-processed stamp is a frame lockstep topic: consecutive stamps one camera period
-apart, and simulated time never more than a period and the slack past the frame it is
-working on.
+apart, and simulated time never more than the slack (and two ticks) past the frame it
+is working on: while it works, its latest stamp is the frame before, a camera period and
+the slack behind the hold.
 The same node without the frame lockstep loses frames (the control: the test can fail).
 """
 import threading
@@ -77,10 +78,12 @@ def test_a_slow_vision_node_is_handed_every_frame(ros_env, start_sim, data_dir):
     steps = [round((b - a) / PERIOD, 3) for a, b in zip(stamps, stamps[1:])]
     assert steps and all(s == 1.0 for s in steps), steps
     # as the node finishes a frame (0.4 s of wall time: seconds of simulated time for a
-    # free simulator), simulated time is held at most a period, the slack and a tick past
-    # the frame's stamp
+    # free simulator), simulated time is held at most the slack and two ticks past the
+    # frame's stamp: the node's latest stamp is the frame before, a period behind it,
+    # and the simulator, checking at its ticks, publishes a tick's clock before it waits
+    # for the tick before it to be within the slack
     ahead = [d - s for s, d in zip(stamps[1:], done[1:])]
-    assert max(ahead) <= PERIOD + SLACK + TICK + 1e-6, ahead
+    assert max(ahead) <= SLACK + 2 * TICK + 1e-6, ahead
 
 
 def test_without_the_frame_lockstep_the_slow_node_loses_frames(ros_env, start_sim, data_dir):

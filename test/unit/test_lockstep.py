@@ -62,3 +62,18 @@ def test_a_frame_topic_counts_from_the_start_of_time():
     lock.update("/frames", 0.1)
     lock.count_from(["/frames"], 0.0)                     # a stamp it has is kept
     assert lock.latest["/frames"][0] == 0.1
+
+
+def test_a_stamp_from_before_a_reset_is_ignored():
+    """After simulated time went back, a node still on the old time line sends a stamp
+    later than the new time: taken, it would let the simulator run free until the new
+    time caught up with it."""
+    lock = Lockstep(["/frames"], slack=0.02, timeout=5.0, slacks={"/frames": 0.12})
+    lock.update("/frames", 57.2, now=57.25)
+    lock.reset()
+    lock.count_from(["/frames"], 0.0)
+    assert lock.update("/frames", 57.3, now=0.01) is False       # the old frame, late
+    assert lock.latest["/frames"][0] == 0.0
+    assert lock.lagging(0.13, time.monotonic()) == "/frames"     # still held for frame 0
+    assert lock.update("/frames", 0.1, now=0.1) is True           # a stamp of now counts
+    assert lock.lagging(0.2, time.monotonic()) is None

@@ -558,3 +558,60 @@ def test_node_reset_pose_refuses_a_non_finite_pose_in_one_line(fake_ros):
     assert "x=nan" in response.status_message and "yaw=inf" in response.status_message
     assert "\n" not in response.status_message
     assert n._pending_pose is None
+
+
+def _clock(t):
+    from rosgraph_msgs.msg import Clock
+    return Clock(clock=node.rospy.Time.from_sec(t))
+
+
+def _spin_with_clocks(monkeypatch, n, times, fake_ros):
+    """n.spin() under simulated time, its clock thread fed ``times`` (each also the node's
+    rospy time, as rospy sets it before the callback); returns what spin raised."""
+    rospy = node.rospy
+    shutdowns = []
+    monkeypatch.setattr(rospy, 'get_param', lambda name, default=None:
+                        True if name == '/use_sim_time' else default)
+    monkeypatch.setattr(rospy, 'signal_shutdown', shutdowns.append)
+
+    def spin():
+        for t in times:
+            fake_ros.at(t)
+            n._on_clock(_clock(t))
+    monkeypatch.setattr(rospy, 'spin', spin)
+    try:
+        n.spin()
+    except Exception as err:          # noqa: BLE001 -- the test looks at it
+        return err, shutdowns
+    return None, shutdowns
+
+
+def test_clock_callbacks_run_one_cycle_per_tick(fake_ros, monkeypatch):
+    n = fake_ros.make(yaw_source='encoders')
+    fake_ros.at(0.999)
+    n._on_wheels(wheels(5.0, 5.0))
+    err, shutdowns = _spin_with_clocks(monkeypatch, n, [1.0 + 0.005 * k for k in range(11)],
+                                       fake_ros)
+    assert err is None and shutdowns == []
+    assert [round(o[0], 3) for o in fake_ros.odom] == [round(1.0 + 0.005 * k, 3)
+                                                       for k in range(1, 11)]
+
+
+def test_an_error_in_a_cycle_shuts_the_node_down_and_spin_raises_it(fake_ros, monkeypatch):
+    n = fake_ros.make(yaw_source='encoders')
+    fake_ros.at(0.999)
+    n._on_wheels(wheels(5.0, 5.0))
+    calls = []
+    real = n.update
+
+    def update(stamp):
+        calls.append(stamp)
+        if len(calls) == 3:
+            raise ZeroDivisionError("a bug")
+        return real(stamp)
+    n.update = update
+    err, shutdowns = _spin_with_clocks(monkeypatch, n, [1.0 + 0.005 * k for k in range(8)],
+                                       fake_ros)
+    assert isinstance(err, ZeroDivisionError)        # spin ends the node with it
+    assert len(shutdowns) == 1 and "a bug" in shutdowns[0]
+    assert len(calls) == 3                           # no cycle after the failure

@@ -403,8 +403,12 @@ class OdometryNode(object):
         ticker = SimTicker(self.rate)
         if rospy.get_param('/use_sim_time', False):
             self._ticker = ticker
+            self._cycle_lock = threading.Lock()   # one cycle at a time, whichever thread
+            self._failure = None
             self._clock_sub = rospy.Subscriber('/clock', Clock, self._on_clock, queue_size=1)
             rospy.spin()
+            if self._failure is not None:
+                raise self._failure     # the node ends as the loop's error would end it
             return
         while not rospy.is_shutdown():
             try:
@@ -418,14 +422,27 @@ class OdometryNode(object):
                 self.update(stamp)
 
     def _on_clock(self, msg):
-        clock = msg.clock
-        try:
-            stamps = self._ticker.due(clock.secs + 1e-9 * clock.nsecs)
-        except TimeJumpedBack as jump:
-            self.reset(str(jump))
-            return
-        for stamp in stamps:
-            self.update(stamp)
+        # Each /clock publisher has its own receiving thread (two during a simulator's
+        # restart): the lock keeps the ticker and the integrator to one of them. An error
+        # in a cycle must end the node, as it did in the loop's own thread, not stay in
+        # rospy's callback handler with /odom gone silent: it shuts the node down and
+        # spin() raises it.
+        with self._cycle_lock:
+            if self._failure is not None:
+                return
+            clock = msg.clock
+            try:
+                try:
+                    stamps = self._ticker.due(clock.secs + 1e-9 * clock.nsecs)
+                except TimeJumpedBack as jump:
+                    self.reset(str(jump))
+                    return
+                for stamp in stamps:
+                    self.update(stamp)
+            except Exception as err:        # noqa: BLE001 -- re-raised by spin()
+                self._failure = err
+                rospy.logfatal("odometry: cycle failed, shutting down: %r" % (err,))
+                rospy.signal_shutdown("odometry cycle failed: %r" % (err,))
 
 
 def _main():

@@ -8,9 +8,10 @@ latest header stamp is more than ``slack`` seconds behind it (e.g. /odom from th
 odometry, the navigation node's setpoints), so every node sees every tick in time and a
 run gives the same result fast or slow. A topic published once per camera frame (a
 vision node's "frame processed" stamp) gets a slack of its own, one frame period more
-than the others': the simulator then never publishes a frame while the node is still two
-frames behind, so a node with a one-frame queue is handed every frame, however slow the
-machine. A topic counts once it has published; one that
+than the others': while the node works on a frame, its latest stamp is the frame before,
+so time is held ``slack`` past the frame it is working on; the simulator never publishes
+a frame while the node is still working on the one before, and a node with a one-frame
+queue is handed every frame, however slow the machine. A topic counts once it has published; one that
 stays silent for ``timeout`` seconds of wall time is released (a dead or stopped node
 must not freeze the simulation) until it publishes again.
 
@@ -45,11 +46,18 @@ class Lockstep:
         self.waited = 0.0         # [s wall] spent holding time, for the record
         self.holds = {}           # topic -> times it held the simulation
 
-    def update(self, topic, stamp):
+    def update(self, topic, stamp, now=None):
+        """``topic`` published ``stamp`` [s]. With ``now``, the simulator's time [s], a
+        stamp later than it is ignored (returns False): it was sent before simulated time
+        went back (a reset), by a node still working on the old time line, and would
+        release the topic from the lockstep until the new time caught up with it."""
+        if now is not None and stamp > now + 1e-6:
+            return False
         with self._cond:
             self.latest[topic] = (stamp, time.monotonic())
             self.released.discard(topic)
             self._cond.notify_all()
+        return True
 
     def count_from(self, topics, stamp):
         """These topics count from now as if they had published ``stamp`` [s] (a frame

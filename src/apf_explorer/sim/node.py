@@ -128,9 +128,9 @@ SCHEMA = Schema('sim', ('config/sim.yaml', 'config/controllers.yaml'), [
     Param('lockstep_topics', [], list, '', "hold simulated time while one of these topics' "
           "header stamps lags by more than the slack; empty: free running"),
     Param('lockstep_frame_topics', [], list, '', "lockstep topics published once per camera "
-          "frame (a vision node's frame-processed stamp): their slack is one camera period "
-          "more, so such a node is never sent a frame while it is two behind and its "
-          "one-frame queue drops none"),
+          "frame (a vision node's frame-processed stamp; not also in lockstep_topics): their "
+          "slack is one camera period more, so time is held the slack past the frame the "
+          "node is working on, and its one-frame queue drops none"),
     Param('lockstep_slack', 0.02, float, 's sim', "how far the simulator may run ahead of "
           "each topic", above=0),
     Param('lockstep_timeout', 2.0, float, 's wall', "a topic silent this long is ignored "
@@ -244,6 +244,17 @@ class SimNode:
             raise P.ParamError("parameters lidar_range_min/max: expected range_min < range_max")
         if cfg.camera_far <= cfg.camera_near:
             raise P.ParamError("parameters camera_near/far: expected near < far")
+        for name in ('lockstep_topics', 'lockstep_frame_topics'):
+            if not all(isinstance(x, str) and x for x in v[name]):
+                raise P.ParamError("parameter %s=%r: expected a list of topic names"
+                                   % (name, v[name]))
+        both = sorted(set(v.lockstep_topics) & set(v.lockstep_frame_topics))
+        if both:
+            # one slack per topic: a frame topic held to the others' slack would hold
+            # time after every frame until lockstep_timeout released it
+            raise P.ParamError("parameters lockstep_topics and lockstep_frame_topics both "
+                               "list %s: a topic goes in one of them (a once-per-frame "
+                               "stamp in lockstep_frame_topics)" % ", ".join(both))
         camera_process = v.camera_process
         self.camera_latency = v.camera_latency
         rates = {name: v[name] for name in RATES}
@@ -282,11 +293,7 @@ class SimNode:
         self._frame_deadline = 0.0       # [s sim] publish the frame in flight by then
         self._frame_stats = [0, 0.0, 0.0]   # frames, sum and max of (publication - stamp) [s sim]
         self.timers = {n[:-5]: Periodic(r) for n, r in rates.items()}
-        for name in ('lockstep_topics', 'lockstep_frame_topics'):
-            if not all(isinstance(x, str) and x for x in v[name]):
-                raise P.ParamError("parameter %s=%r: expected a list of topic names"
-                                   % (name, v[name]))
-        frame_topics = [t for t in v.lockstep_frame_topics if t not in v.lockstep_topics]
+        frame_topics = list(v.lockstep_frame_topics)
         lock_topics = list(v.lockstep_topics) + frame_topics
         # the rate asked of the lockstep topics' publishers (simrate.request_rates; 0 =
         # every message): the lockstep needs a stamp per slack, not every 200 Hz /odom
@@ -387,7 +394,8 @@ class SimNode:
 
     def _lockstep_cb(self, msg, topic):
         try:
-            self.lockstep.update(topic, header_stamp(msg._buff))
+            # a stamp later than the simulator's time was sent before a reset
+            self.lockstep.update(topic, header_stamp(msg._buff), now=self.sim.time)
         except struct.error:
             rospy.logwarn_throttle(10.0, "sim: lockstep topic %s has no header" % topic)
 
