@@ -39,8 +39,25 @@ BASE_TOLERANCE = 0.5       # [m] issue 5: ground truth within 0.5 m of the origi
 MISSION_SIM_LIMIT = 150.0  # [s] simulated; measured ~60 s for 582
 WALL_LIMIT = 600.0         # [s] wall-clock timeout only (loaded 2-core machine)
 LATENCY_MEDIAN_LIMIT = 0.06  # [s] simulated: scan 25 ms + planner 10 ms + controller 10 ms
-CLOCK_SKEW = 0.010         # [s] a scan may reach the node before the /clock tick of its
-                           # stamp (separate connections): one period of the 100 Hz /clock
+SIM_CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'config',
+                          'sim.yaml')
+
+
+def _clock_skew():
+    """[s] the most a scan's stamp can be ahead of the navigation's clock when it sends the
+    command made from it (the latency's lowest value). The simulator publishes at a /clock
+    tick t once every lockstep topic is within ``lockstep_slack`` of t less the finest tick
+    (sim/node.py); the lockstep topic is the controller's setpoint, and the setpoint the
+    simulator knew was at least one controller period before the cycle that sends the
+    command. So a scan at most slack + finest tick - controller period ahead of it
+    (0.02 + 0.005 - 0.01 = 0.015 s with the defaults; one CI run measured exactly that)."""
+    sim = yaml.safe_load(open(SIM_CONFIG))
+    nav = yaml.safe_load(open(os.path.join(os.path.dirname(SIM_CONFIG), 'navigation.yaml')))
+    finest = 1.0 / max(sim['clock_rate'], sim['coarse_clock_rate'], sim['fine_clock_rate'])
+    return sim['lockstep_slack'] + finest - 1.0 / nav['controller_rate']
+
+
+CLOCK_SKEW = _clock_skew()
 
 
 @pytest.fixture

@@ -31,7 +31,9 @@ Topics (relative names; the launch file runs the node in the root namespace, so
   ``navigation/tracking_error`` (std_msgs/Float64, the norm of eq. 46 on the point B,
   100 Hz), ``navigation/scan_to_command_latency`` (std_msgs/Float64 [s, simulated]:
   with every wheel command that tracks a planner step, now minus the header stamp of
-  the /scan that fed that step; none while the stale-input stop holds the wheels),
+  the /scan that fed that step, on this node's clock, which the lockstepped simulator
+  runs ahead of within its slack (values down to -15 ms with the defaults); none while
+  the stale-input stop holds the wheels),
   ``navigation/markers`` (visualization_msgs/MarkerArray: goals, the total APF force
   as an arrow, local-minimum events), ``navigation/odom_path`` (nav_msgs/Path of the
   odometry), ``navigation/apf_force`` (geometry_msgs/Vector3Stamped: the total APF force
