@@ -6,3 +6,12 @@
 from pkgutil import extend_path as _extend_path
 __path__ = _extend_path(__path__, __name__)
 del _extend_path
+
+# numpy's OpenBLAS starts a worker thread per core (2 here) that, after every BLAS call,
+# spins in sched_yield waiting for the next one: measured with perf, 4.8 % of the
+# simulator's CPU went to that thread. The nodes are single-threaded numpy users (their
+# arrays are small), so BLAS runs in the calling thread unless the environment says
+# otherwise. Read once, when numpy is first imported: the nodes import this package first.
+import os as _os
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+del _os

@@ -26,7 +26,7 @@ FILE_SECONDS = {
     "test_rviz.py": 17, "test_inputs.py": 15, "test_bench_rtf.py": 30,
     "test_own_world.py": 13, "test_sim_camera_and_errors.py": 13,
     "test_frame_lockstep.py": 18, "test_launch_files.py": 9, "test_lockstep.py": 7,
-    "test_generated_worlds.py": 6,
+    "test_generated_worlds.py": 6, "test_receiver.py": 6,
 }
 
 

@@ -1055,8 +1055,9 @@ def _world_loads(path):
 
 
 def _main():
-    from apf_explorer import rosguard
+    from apf_explorer import receiver, rosguard
     rosguard.install()      # before init_node: see apf_explorer.rosguard
+    receiver.receive_in_one_thread()   # every subscription read by one thread
     rospy.init_node('mobile_navigation_node')
     try:
         cfg = read_params(rospy.get_param)

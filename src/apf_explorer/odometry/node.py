@@ -446,8 +446,9 @@ class OdometryNode(object):
 
 
 def _main():
-    from apf_explorer import rosguard
+    from apf_explorer import receiver, rosguard
     rosguard.install()      # before init_node: see apf_explorer.rosguard
+    receiver.receive_in_one_thread()   # every subscription read by one thread
     rospy.init_node(PROG)
     node = OdometryNode()
     node.spin()

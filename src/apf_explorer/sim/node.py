@@ -797,8 +797,9 @@ def main():
     def _main():
         # The simulator is the source of /clock: it must not subscribe to its own /clock
         # (a thread deserialising 400 messages a second); it sets rospy's time itself.
-        from apf_explorer import rosguard
+        from apf_explorer import receiver, rosguard
         rosguard.install()      # before init_node: see apf_explorer.rosguard
+        receiver.receive_in_one_thread()   # every subscription read by one thread
         rospy.init_node("sim", disable_rostime=True)
         set_sim_time(rospy.Time(0))
         node = SimNode()

@@ -1,0 +1,206 @@
+"""One thread receives every topic of a node (issue 13): rospy's subscriber transport, read
+from a single ``selectors`` loop instead of one blocking thread per connection.
+
+Why
+    rospy gives each subscribed connection a thread blocked in ``recv``. At a few hundred
+    messages per simulated second (the odometry takes 550: encoders, IMU and its 200 Hz
+    clock) each message wakes its own thread, which then has to take the GIL from the
+    others: measured here, 42-44 us of CPU per message received against 16 us for one
+    thread reading the same three sockets (a publisher that sends a tick's messages
+    back to back wakes it once for all of them; /tmp-free microbenchmark in
+    docs/performance.md, ninth round).
+
+What stays rospy's
+    Registration, the master's publisher updates, connecting, the TCPROS handshake and
+    its retries (``robust_connect_subscriber``), the framing and queue_size rules
+    (``protocol.read_messages``), latching, statistics, and the callbacks (the
+    subscriber's ``receive_callback``: every callback of the topic in this process,
+    rospy's own /clock one first) are rospy's code, called as rospy calls them. Only
+    the loop that waits on the sockets is this module's: once a connection is made,
+    it is handed to the shared thread instead of its own ``receive_loop``.
+
+Behaviour
+    Callbacks of every topic run one after another on that thread, in the order the
+    sockets became readable; a callback that takes long holds the others back (use it
+    in nodes whose callbacks are short). A publisher that closes its end ends the
+    connection as rospy's loop does (``close``: the subscriber forgets it). Any other
+    transport error (a message that does not deserialise) hands the connection back to
+    rospy's own loop, which reconnects as it always does.
+
+Call :func:`receive_in_one_thread` before ``rospy.init_node`` (so that rospy's /clock
+subscription is read the same way).
+"""
+import os
+import selectors
+import threading
+import time
+
+import rospy
+from rospy.impl import tcpros_base, tcpros_pubsub
+
+PRUNE_PERIOD = 1.0   # [s wall] how often sockets closed under the loop are forgotten
+_lock = threading.Lock()
+_receiver = None
+
+
+class _Receiver:
+    """The loop: adopts connected transports and reads them until shutdown."""
+
+    def __init__(self):
+        self._sel = selectors.DefaultSelector()
+        self._pending = []
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        self._sel.register(self._wake_r, selectors.EVENT_READ, None)
+        self.connections = 0          # adopted so far (tests, logs)
+        self._thread = threading.Thread(name="apf_explorer.receiver", target=self._run,
+                                        daemon=True)
+        self._thread.start()
+
+    def adopt(self, conn, callback):
+        """Read ``conn`` (a connected TCPROSTransport) on this thread from now on."""
+        with _lock:
+            self._pending.append((conn, callback))
+            self.connections += 1
+        os.write(self._wake_w, b"x")
+
+    def _take_pending(self):
+        try:
+            os.read(self._wake_r, 4096)
+        except BlockingIOError:
+            pass
+        with _lock:
+            pending, self._pending = self._pending, []
+        for conn, callback in pending:
+            sock = conn.socket
+            if sock is None or conn.done:
+                continue
+            sock.setblocking(True)    # a readable socket's recv returns at once
+            try:
+                try:
+                    self._sel.register(sock, selectors.EVENT_READ, (conn, callback))
+                except KeyError:      # its number was a socket closed under the loop
+                    self._sel.unregister(sock.fileno())
+                    self._sel.register(sock, selectors.EVENT_READ, (conn, callback))
+            except (ValueError, OSError):       # closed in between
+                continue
+            # the handshake's read may have taken the first messages (a latched one)
+            self._deliver(conn, callback, self._sel.get_key(sock))
+
+    def _drop(self, key):
+        try:
+            self._sel.unregister(key.fileobj)
+        except (KeyError, ValueError, OSError):
+            pass
+
+    def _run(self):
+        next_prune = time.monotonic() + PRUNE_PERIOD
+        while not rospy.is_shutdown():
+            try:
+                events = self._sel.select(0.5)
+            except (ValueError, OSError):
+                events = []
+                next_prune = 0.0
+            if time.monotonic() >= next_prune:
+                self._prune()
+                next_prune = time.monotonic() + PRUNE_PERIOD
+            for key, _ in events:
+                if key.data is None:
+                    self._take_pending()
+                    continue
+                self._read(key)
+        self._sel.close()
+
+    def _prune(self):
+        """Forget sockets closed under the loop (rospy closes them at shutdown and when
+        a publisher goes away)."""
+        for key in list(self._sel.get_map().values()):
+            if key.data is None:
+                continue
+            conn = key.data[0]
+            if conn.done or conn.socket is None or key.fileobj.fileno() < 0:
+                self._drop(key)
+
+    def _read(self, key):
+        conn, callback = key.data
+        if conn.done or conn.socket is None:
+            self._drop(key)
+            return
+        try:
+            conn.stat_bytes += tcpros_base.recv_buff(conn.socket, conn.read_buff,
+                                                     conn.protocol.buff_size)
+        except Exception as err:
+            self._failed(key, conn, callback, err)
+            return
+        self._deliver(conn, callback, key)
+
+    def _failed(self, key, conn, callback, err):
+        if key is not None:
+            self._drop(key)
+        if conn.done:                  # closed by rospy meanwhile (unsubscribed, shutdown)
+            return
+        if isinstance(err, tcpros_base.TransportTerminated):
+            conn.close()            # the publisher closed its end: as receive_loop ends
+        else:                                   # what rospy's loop reconnects after
+            self._hand_back(conn, callback, err)
+
+    def _deliver(self, conn, callback, key=None):
+        """The whole messages in the connection's buffer to the callback (as rospy's
+        receive_once and receive_loop hand them over)."""
+        msgs = []
+        try:
+            if conn.read_buff.tell() >= 4:
+                conn.protocol.read_messages(conn.read_buff, msgs, conn.socket)
+        except Exception as err:
+            self._failed(key, conn, callback, err)
+            return
+        if not msgs:
+            return
+        conn.stat_num_msg += len(msgs)
+        header = conn.header
+        for m in msgs:
+            m._connection_header = header
+        if conn.is_latched:
+            conn.latch = msgs[-1]
+        if not conn.done and not rospy.is_shutdown():
+            callback(msgs, conn)
+
+    @staticmethod
+    def _hand_back(conn, callback, err):
+        rospy.logwarn("receiver: %s from %s: %s; rospy's own loop reconnects it"
+                      % (conn.name, conn.endpoint_id, err))
+        try:
+            if conn.socket is not None:
+                conn.socket.close()
+        except OSError:
+            pass
+        conn.socket = None          # receive_loop then reconnects to the same address
+        thread = threading.Thread(name=conn.name, target=tcpros_base.TCPROSTransport
+                                  .receive_loop, args=(conn, callback), daemon=True)
+        thread.start()
+
+
+_rospy_connect = tcpros_pubsub.robust_connect_subscriber
+
+
+def _connect_then_adopt(conn, dest_addr, dest_port, pub_uri, receive_cb, resolved_topic_name):
+    """rospy's robust_connect_subscriber, whose last step (the connection's own
+    receive_loop) is replaced by handing the connection to the shared thread."""
+    receiver = _receiver
+    if receiver is None:
+        return _rospy_connect(conn, dest_addr, dest_port, pub_uri, receive_cb,
+                              resolved_topic_name)
+    conn.receive_loop = lambda callback: receiver.adopt(conn, callback)
+    return _rospy_connect(conn, dest_addr, dest_port, pub_uri, receive_cb,
+                          resolved_topic_name)
+
+
+def receive_in_one_thread():
+    """From now on every subscriber connection of this process is read by one shared
+    thread (idempotent). Returns the receiver (its ``connections`` counts adoptions)."""
+    global _receiver
+    with _lock:
+        if _receiver is None:
+            _receiver = _Receiver()
+            tcpros_pubsub.robust_connect_subscriber = _connect_then_adopt
+        return _receiver
