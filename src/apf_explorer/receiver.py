@@ -22,10 +22,16 @@ What stays rospy's
 Behaviour
     Callbacks of every topic run one after another on that thread, in the order the
     sockets became readable; a callback that takes long holds the others back (use it
-    in nodes whose callbacks are short). A publisher that closes its end ends the
-    connection as rospy's loop does (``close``: the subscriber forgets it). Any other
-    transport error (a message that does not deserialise) hands the connection back to
-    rospy's own loop, which reconnects as it always does.
+    in nodes whose callbacks are short and wait for no other message). A callback that
+    publishes with a synchronous publisher (the odometry's cycle, on its clock) blocks
+    when a subscriber of its own has stopped reading and its socket buffer is full:
+    then every input of the node waits with it, where before only that callback's
+    topic did. A publisher that closes its end ends the connection as rospy's loop
+    does (``close``: the subscriber forgets it). A message that does not deserialise
+    (any other transport error) hands the connection back to rospy's own loop, which
+    reconnects as it always does. Whatever else one connection's read or callback
+    raises (also what rospy's callback handler lets through, e.g. SystemExit) ends
+    that connection, logged, and the loop reads the others on.
 
 Call :func:`receive_in_one_thread` before ``rospy.init_node`` (so that rospy's /clock
 subscription is read the same way).
@@ -58,7 +64,10 @@ class _Receiver:
         self._thread.start()
 
     def adopt(self, conn, callback):
-        """Read ``conn`` (a connected TCPROSTransport) on this thread from now on."""
+        """Read ``conn`` (a connected TCPROSTransport) on this thread from now on; in the
+        calling thread by rospy's own loop if this one has ended (after shutdown)."""
+        if not self._thread.is_alive():
+            return tcpros_base.TCPROSTransport.receive_loop(conn, callback)
         with _lock:
             self._pending.append((conn, callback))
             self.connections += 1
@@ -75,8 +84,10 @@ class _Receiver:
             sock = conn.socket
             if sock is None or conn.done:
                 continue
-            sock.setblocking(True)    # a readable socket's recv returns at once
             try:
+                # non-blocking: a readiness that is not (a reused descriptor) costs one
+                # recv returning nothing, never a wait of the whole loop
+                sock.setblocking(False)
                 try:
                     self._sel.register(sock, selectors.EVENT_READ, (conn, callback))
                 except KeyError:      # its number was a socket closed under the loop
@@ -85,7 +96,7 @@ class _Receiver:
             except (ValueError, OSError):       # closed in between
                 continue
             # the handshake's read may have taken the first messages (a latched one)
-            self._deliver(conn, callback, self._sel.get_key(sock))
+            self._guarded(self._deliver, conn, callback, self._sel.get_key(sock))
 
     def _drop(self, key):
         try:
@@ -107,9 +118,26 @@ class _Receiver:
             for key, _ in events:
                 if key.data is None:
                     self._take_pending()
-                    continue
-                self._read(key)
+                else:
+                    self._guarded(self._read, *key.data, key)
         self._sel.close()
+
+    def _guarded(self, step, conn, callback, key):
+        """One connection's read or delivery: whatever it raises (a callback's error
+        that rospy's handler does not catch, a close racing with it) ends that
+        connection only, never the loop that reads all the others."""
+        try:
+            step(conn, callback, key)
+        except BaseException as err:      # noqa: BLE001 -- the loop must go on
+            if key is not None:
+                self._drop(key)
+            if conn.done or rospy.is_shutdown():
+                return
+            rospy.logerr("receiver: %s from %s ended: %r" % (conn.name, conn.endpoint_id, err))
+            try:
+                conn.close()
+            except Exception:                 # noqa: BLE001 -- closing what is broken
+                pass
 
     def _prune(self):
         """Forget sockets closed under the loop (rospy closes them at shutdown and when
@@ -121,30 +149,30 @@ class _Receiver:
             if conn.done or conn.socket is None or key.fileobj.fileno() < 0:
                 self._drop(key)
 
-    def _read(self, key):
-        conn, callback = key.data
+    def _read(self, conn, callback, key):
         if conn.done or conn.socket is None:
             self._drop(key)
             return
         try:
-            conn.stat_bytes += tcpros_base.recv_buff(conn.socket, conn.read_buff,
-                                                     conn.protocol.buff_size)
+            got = tcpros_base.recv_buff(conn.socket, conn.read_buff, conn.protocol.buff_size)
         except Exception as err:
             self._failed(key, conn, callback, err)
             return
-        self._deliver(conn, callback, key)
+        if got:
+            conn.stat_bytes += got
+            self._deliver(conn, callback, key)
 
     def _failed(self, key, conn, callback, err):
         if key is not None:
             self._drop(key)
-        if conn.done:                  # closed by rospy meanwhile (unsubscribed, shutdown)
-            return
+        if conn.done or conn.protocol is None or conn.read_buff is None:
+            return                     # closed by rospy meanwhile (unsubscribed, shutdown)
         if isinstance(err, tcpros_base.TransportTerminated):
             conn.close()            # the publisher closed its end: as receive_loop ends
         else:                                   # what rospy's loop reconnects after
             self._hand_back(conn, callback, err)
 
-    def _deliver(self, conn, callback, key=None):
+    def _deliver(self, conn, callback, key):
         """The whole messages in the connection's buffer to the callback (as rospy's
         receive_once and receive_loop hand them over)."""
         msgs = []
@@ -175,6 +203,8 @@ class _Receiver:
         except OSError:
             pass
         conn.socket = None          # receive_loop then reconnects to the same address
+        conn.read_buff.seek(0)      # with an empty buffer: the new handshake is read
+        conn.read_buff.truncate(0)  # from the start, not after the old stream's rest
         thread = threading.Thread(name=conn.name, target=tcpros_base.TCPROSTransport
                                   .receive_loop, args=(conn, callback), daemon=True)
         thread.start()

@@ -1,24 +1,24 @@
 #!/usr/bin/env python3
 """A subscriber node for test_receiver.py: every subscription read by
 apf_explorer.receiver's one thread. Usage: receiver_node.py OUT_JSON TOPIC... ; Float64
-topics, plus /rx_test/latched (std_msgs/String). Writes what it received, its threads
+topics, plus /rx_test/latched (std_msgs/String) and /rx_test/boom, whose callback
+raises SystemExit. Writes what it received, its threads
 and its connections to OUT_JSON every 0.1 s (wall) until shut down."""
 import sys
 import threading
 import time
 
+import rospy
+from std_msgs.msg import Float64, String
+
 from apf_explorer import receiver, rosguard
 from apf_explorer.jsonio import write_json
-
-rosguard.install()
-shared = receiver.receive_in_one_thread()
-
-import rospy                                     # noqa: E402 (after the receiver)
-from std_msgs.msg import Float64, String         # noqa: E402
 
 
 def main():
     out, topics = sys.argv[1], sys.argv[2:]
+    rosguard.install()
+    shared = receiver.receive_in_one_thread()     # before init_node, as the nodes do
     rospy.init_node('apf_receiver_test_node')
     lock = threading.Lock()
     got = {t: [] for t in topics}
@@ -33,6 +33,10 @@ def main():
     subs = [rospy.Subscriber(t, Float64, on_value, callback_args=t) for t in topics]
     subs.append(rospy.Subscriber('/rx_test/latched', String,
                                  lambda m: latched.append(m.data)))
+
+    def boom(msg):
+        raise SystemExit("a callback that rospy's handler lets through: %s" % msg.data)
+    subs.append(rospy.Subscriber('/rx_test/boom', String, boom))
     while not rospy.is_shutdown():
         with lock:
             state = {'got': got, 'latched': list(latched),

@@ -6,6 +6,8 @@ kind of publisher (simrate.synchronous_publisher: back to back from one thread).
 - every message of every topic arrives, in order, none twice; the latched message sent
   before the child started arrives too; the callbacks all run on the receiver's thread
   and no per-connection receive thread exists (rospy names those after the topic);
+- a callback that raises what rospy's callback handler lets through (SystemExit) ends
+  its own connection only: the other topics go on arriving;
 - a publisher that goes away and comes back (a node restarted, as the simulator is
   in every test) is read again through a new connection, and the old one is forgotten.
 """
@@ -63,6 +65,20 @@ def test_one_thread_receives_every_message_in_order_and_follows_a_restarted_publ
         adopted = s['adopted']
         assert adopted >= len(TOPICS) + 1
 
+        # a callback raising what rospy's handler lets through ends its connection only
+        boom = rospy.Publisher('/rx_test/boom', String, queue_size=10)
+        wait_until(lambda: boom.get_num_connections() >= 1, WAIT, "the child's /rx_test/boom")
+        boom.publish(String('boom'))
+        wait_until(lambda: read_json(out)['connections']['/rx_test/boom'] == 0, WAIT,
+                   "the child to end the connection whose callback raised")
+        for p in pubs:
+            p.publish(Float64(float(N)))
+        wait_until(lambda: all(len(read_json(out)['got'][t]) >= N + 1 for t in TOPICS), WAIT,
+                   "messages on the other topics after the callback's error")
+        boom.unregister()
+        want.append(float(N))
+        N1 = N + 1
+
         # the publisher of /rx_test/a goes away and comes back
         pubs[0].unregister()
         wait_until(lambda: (read_json(out) or s)['connections']['/rx_test/a'] == 0, WAIT,
@@ -72,12 +88,13 @@ def test_one_thread_receives_every_message_in_order_and_follows_a_restarted_publ
                    "the child's new connection to the restarted publisher")
         for i in range(50):
             again.publish(Float64(1000.0 + i))
-        wait_until(lambda: len(read_json(out)['got'][TOPICS[0]]) >= N + 50, WAIT,
+        wait_until(lambda: len(read_json(out)['got'][TOPICS[0]]) >= N1 + 50, WAIT,
                    "the restarted publisher's messages")
         s = read_json(out)
-        assert s['got'][TOPICS[0]][N:] == [1000.0 + i for i in range(50)]
+        assert s['got'][TOPICS[0]][:N1] == want
+        assert s['got'][TOPICS[0]][N1:] == [1000.0 + i for i in range(50)]
         assert s['connections']['/rx_test/a'] == 1
-        assert s['adopted'] == adopted + 1
+        assert s['adopted'] == adopted + 2           # /rx_test/boom's and the new one
         assert child.poll() is None
         again.unregister()
     finally:

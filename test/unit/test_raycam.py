@@ -310,3 +310,60 @@ def test_the_c_kernel_paints_the_numpy_version_bit_for_bit(world_file, texture_f
         assert np.array_equal(depth_a, depth_b, equal_nan=True)
         drawn += int(np.isfinite(depth_a).sum())
     assert drawn > 0
+
+
+def test_the_c_slab_is_the_numpy_slab_bit_for_bit_also_for_rays_along_edges():
+    """raycam_kernel.c's slab_rays gives RayCamera._slab's entry and exit depths, entry
+    edges and hits to the bit: boxes turned any way and axis-aligned ones, rays exactly
+    parallel to their edges (den == 0), eyes on an edge's line (num == 0)."""
+    if raycam._slab_kernel() is None:
+        pytest.skip("no C compiler: the numpy version is the only one")
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        n = int(rng.integers(1, 20))
+        turns = rng.choice([0.0, math.pi / 2, rng.uniform(-3, 3)], size=n)
+        normals, offsets = np.zeros((n, 4, 2)), np.zeros((n, 4))
+        for k in range(n):
+            cx, cy = rng.uniform(-10, 10, 2)
+            hx, hy = rng.uniform(0.05, 3, 2)
+            c, s = math.cos(turns[k]), math.sin(turns[k])
+            for e, (ux, uy, half) in enumerate([(c, s, hx), (-c, -s, hx), (-s, c, hy),
+                                                (s, -c, hy)]):
+                normals[k, e] = (ux, uy)
+                offsets[k, e] = ux * cx + uy * cy + half
+        lateral = np.linspace(-0.57, 0.57, 640)
+        lateral[320] = 0.0                                  # one ray straight ahead
+        yaw = [0.0, math.pi / 2, rng.uniform(-3, 3)][trial % 3]   # along the axes too
+        dx = math.cos(yaw) - lateral * math.sin(yaw)
+        dy = math.sin(yaw) + lateral * math.cos(yaw)
+        ex, ey = rng.uniform(-10, 10, 2)
+        if trial % 4 == 0:
+            ex = float(offsets[0, 0])                      # on the line of an edge
+        want = raycam.RayCamera._slab(normals, offsets, ex, ey, dx, dy)
+        got = raycam._slab_c(normals, offsets, ex, ey, dx, dy)
+        for a, b in zip(want, got):
+            assert a.dtype == b.dtype and a.shape == b.shape
+            assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_the_c_runs_are_the_numpy_runs():
+    """raycam_kernel.c's runs_of_pieces cuts the columns into the same runs as numpy:
+    overlapping pieces (the nearest, first, wins), pieces of no rows (p0 == p1 == h),
+    pieces covering the whole column, and gaps left to the background."""
+    if raycam._runs_kernel() is None:
+        pytest.skip("no C compiler: the numpy version is the only one")
+    rng = np.random.default_rng(9)
+    h = 480
+    for trial in range(80):
+        w, n_vis = int(rng.integers(1, 50)), int(rng.integers(1, 12))
+        p0 = rng.integers(0, h + 1, size=(w, n_vis))
+        p1 = np.minimum(p0 + rng.integers(0, h, size=(w, n_vis)), h)
+        none = rng.random((w, n_vis)) < 0.3
+        p0[none] = p1[none] = h
+        p0[:, 0][rng.random(w) < 0.1] = 0                  # some columns fully covered
+        p1[:, 0][p0[:, 0] == 0] = h
+        want = raycam._runs_numpy(p0, p1, w, n_vis, h)
+        got = raycam._runs_c(p0, p1, w, n_vis, h)
+        for a, b in zip(want, got):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        assert int(got[1].sum()) == w * h                  # every pixel in one run

@@ -422,8 +422,10 @@ class OdometryNode(object):
                 self.update(stamp)
 
     def _on_clock(self, msg):
-        # Each /clock publisher has its own receiving thread (two during a simulator's
-        # restart): the lock keeps the ticker and the integrator to one of them. An error
+        # Called on apf_explorer.receiver's one thread (rospy's own thread per connection
+        # if the receiver has ended; two /clock publishers during a simulator's
+        # restart): the lock keeps the ticker and the integrator to one cycle at a time,
+        # whichever thread runs it. An error
         # in a cycle must end the node, as it did in the loop's own thread, not stay in
         # rospy's callback handler with /odom gone silent: it shuts the node down and
         # spin() raises it.

@@ -335,7 +335,8 @@ class RayCamera:
                              % (texture_filter, ", ".join(TEXTURE_FILTERS)))
         self.texture_filter = texture_filter
         self.camera = camera
-        # the per-pixel stage in C (raycam_kernel.c) when it builds; numpy otherwise
+        # the per-pixel stage and the boxes' slabs in C (raycam_kernel.c) when it builds;
+        # numpy otherwise
         self.use_kernel = bool(use_kernel) and _paint_kernel() is not None
         self._buffers = None
         w, h = camera.width, camera.height
@@ -562,7 +563,8 @@ class RayCamera:
         cyls = prims[prims >= self.n_boxes]
         parts = []
         if boxes.size:
-            parts.append(self._slab(self._edge_n[boxes], self._edge_o[boxes], ex, ey, dx, dy))
+            slab = _slab_c if self.use_kernel else self._slab
+            parts.append(slab(self._edge_n[boxes], self._edge_o[boxes], ex, ey, dx, dy))
         if cyls.size:
             rel = self._centre[cyls] - (ex, ey)
             a = (dx * dx + dy * dy)[:, None]
@@ -633,18 +635,8 @@ class RayCamera:
         p0 = np.where(pok, np.take_along_axis(r0, order, axis=1), h).astype(np.int64)
         p1 = np.where(pok, np.take_along_axis(r1, order, axis=1), h).astype(np.int64)
         # ---- runs along each column: the nearest piece covering each stretch of rows
-        bounds = np.sort(np.concatenate([np.zeros((w, 1), np.int64), p0, p1,
-                                         np.full((w, 1), h, np.int64)], axis=1), axis=1)
-        starts, lengths = bounds[:, :-1], np.diff(bounds, axis=1)     # (W, S)
-        owner = np.full(starts.shape, -1, np.int64)
-        for j in range(n_vis - 1, -1, -1):                           # nearest last: it wins
-            owner = np.where((p0[:, j:j + 1] <= starts) & (starts < p1[:, j:j + 1]), j, owner)
-        # flat index into (W * P) per-piece attributes, the background after them; runs
-        # of no rows dropped
-        keep = lengths.ravel() > 0
-        run_index = np.where(owner >= 0, np.arange(w)[:, None] * n_vis + owner,
-                             w * n_vis).ravel()[keep]
-        run_lengths = lengths.ravel()[keep]
+        runs_of = _runs_c if self.use_kernel else _runs_numpy
+        run_index, run_lengths = runs_of(p0, p1, w, n_vis, h)
         # ---- what each piece needs per pixel
         slot_prim = order // 3                                        # (W, P) into prims
         kind = order % 3
@@ -999,6 +991,70 @@ def _paint_kernel():
     return ckernel.load(KERNEL_SOURCE, "paint_runs", ctypes.c_int,
                         [p, p, i64, p, p, p, p, p, p, p, p, i64, i64, p, i64, ctypes.c_int,
                          p, p, p, p])
+
+
+def _runs_numpy(p0, p1, w, n_vis, h):
+    """(run_index, run_lengths) of the pieces' rows [p0, p1) (W, P), nearest first: each
+    column cut at 0, h and every bound; each stretch of rows one run of the nearest piece
+    covering it (flat index c * P + j) or of the background (W * P); empty runs dropped."""
+    bounds = np.sort(np.concatenate([np.zeros((w, 1), np.int64), p0, p1,
+                                     np.full((w, 1), h, np.int64)], axis=1), axis=1)
+    starts, lengths = bounds[:, :-1], np.diff(bounds, axis=1)     # (W, S)
+    owner = np.full(starts.shape, -1, np.int64)
+    for j in range(n_vis - 1, -1, -1):                           # nearest last: it wins
+        owner = np.where((p0[:, j:j + 1] <= starts) & (starts < p1[:, j:j + 1]), j, owner)
+    keep = lengths.ravel() > 0
+    run_index = np.where(owner >= 0, np.arange(w)[:, None] * n_vis + owner,
+                         w * n_vis).ravel()[keep]
+    return run_index, lengths.ravel()[keep]
+
+
+def _runs_kernel():
+    """raycam_kernel.c's runs_of_pieces (apf_explorer.ckernel), or None."""
+    p, i64 = ctypes.c_void_p, ctypes.c_int64
+    return ckernel.load(KERNEL_SOURCE, "runs_of_pieces", i64, [p, p, i64, i64, i64, p, p, p])
+
+
+def _runs_c(p0, p1, w, n_vis, h):
+    """:func:`_runs_numpy` by the C kernel (the same arrays), or numpy without one."""
+    fn = _runs_kernel()
+    if fn is None:
+        return _runs_numpy(p0, p1, w, n_vis, h)
+    p0 = np.ascontiguousarray(p0, np.int64)
+    p1 = np.ascontiguousarray(p1, np.int64)
+    bounds = np.empty(2 * n_vis + 2, np.int64)
+    run_index = np.empty(w * (2 * n_vis + 1), np.int64)
+    run_lengths = np.empty(w * (2 * n_vis + 1), np.int64)
+    n = fn(p0.ctypes.data, p1.ctypes.data, w, n_vis, h, bounds.ctypes.data,
+           run_index.ctypes.data, run_lengths.ctypes.data)
+    return run_index[:n], run_lengths[:n]
+
+
+def _slab_kernel():
+    """raycam_kernel.c's slab_rays (apf_explorer.ckernel), or None without a compiler."""
+    p = ctypes.c_void_p
+    i64 = ctypes.c_int64
+    d = ctypes.c_double
+    return ckernel.load(KERNEL_SOURCE, "slab_rays", None,
+                        [p, p, i64, i64, d, d, p, p, i64, p, p, p, p])
+
+
+def _slab_c(normals, offsets, ex, ey, dx, dy):
+    """:meth:`RayCamera._slab` by the C kernel (the same bits), or numpy without one."""
+    fn = _slab_kernel()
+    if fn is None:
+        return RayCamera._slab(normals, offsets, ex, ey, dx, dy)
+    normals = np.ascontiguousarray(normals, np.float64)
+    offsets = np.ascontiguousarray(offsets, np.float64)
+    dx = np.ascontiguousarray(dx, np.float64)
+    dy = np.ascontiguousarray(dy, np.float64)
+    w, n = dx.size, normals.shape[0]
+    s_in, s_out = np.empty((w, n)), np.empty((w, n))
+    face, hit = np.empty((w, n), np.int64), np.empty((w, n), bool)
+    fn(normals.ctypes.data, offsets.ctypes.data, n, normals.shape[1], float(ex), float(ey),
+       dx.ctypes.data, dy.ctypes.data, w, s_in.ctypes.data, s_out.ctypes.data,
+       face.ctypes.data, hit.ctypes.data)
+    return s_in, s_out, face, hit
 
 
 def pybullet_principal_point(camera):

@@ -1,4 +1,5 @@
-/* The per-pixel stage of apf_explorer.sim.raycam.RayCamera._draw, in C.
+/* The per-pixel stage of apf_explorer.sim.raycam.RayCamera._draw, in C (paint_runs), and
+ * the rays against the boxes of RayCamera._slab (slab_rays, at the end).
  *
  * The image is column-major (W x H, row = p % h) and made of runs: run r paints
  * run_lengths[r] consecutive pixels with piece run_index[r]'s attributes. Per pixel,
@@ -20,6 +21,7 @@
  *   value = v_0 (+ t (v_1 - v_0)), image = (uint8) min(value + 0.5, 255) per channel
  * (esize 1: grey; esize 4: R, G, B packed with alpha 255).
  */
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -185,4 +187,94 @@ int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_r
         }
     }
     return p == total ? 0 : -1;
+}
+
+/* RayCamera._slab in C: rays c (W of them, direction dx[c], dy[c] from (ex, ey)) against
+ * n convex polygons k, each the edges e of n . p <= o (normals[(k * edges + e) * 2 + 0/1],
+ * offsets[k * edges + e]), Cyrus-Beck, in the numpy version's float64 arithmetic
+ * operation for operation: per edge num = o - (nx ex + ny ey), den = dx nx + dy ny,
+ * t = num / den; entering (den < 0) edges raise s_in to t (the edge's index kept in
+ * face), leaving (den > 0) ones lower s_out to t; a ray parallel to an edge (den == 0)
+ * with num < 0 is outside. Writes s_in, s_out, face and hit = s_in <= s_out and not
+ * outside, each (W, n) row-major, s_in from -inf and s_out from +inf. */
+void slab_rays(const double *normals, const double *offsets, int64_t n, int64_t edges,
+               double ex, double ey, const double *dx, const double *dy, int64_t w,
+               double *s_in, double *s_out, int64_t *face, uint8_t *hit)
+{
+    for (int64_t c = 0; c < w; c++) {
+        const double rx = dx[c], ry = dy[c];
+        for (int64_t k = 0; k < n; k++) {
+            double lo = -INFINITY, hi = INFINITY;
+            int64_t f = 0;
+            int outside = 0;
+            for (int64_t e = 0; e < edges; e++) {
+                const double nx = normals[(k * edges + e) * 2];
+                const double ny = normals[(k * edges + e) * 2 + 1];
+                const double num = offsets[k * edges + e] - (nx * ex + ny * ey);
+                const double den = rx * nx + ry * ny;
+                const double t = num / den;
+                if (den < 0 && t > lo) {
+                    lo = t;
+                    f = e;
+                }
+                if (den > 0 && !(hi <= t))      /* np.minimum: a NaN t would win */
+                    hi = t;
+                if (den == 0 && num < 0)
+                    outside = 1;
+            }
+            const int64_t i = c * n + k;
+            s_in[i] = lo;
+            s_out[i] = hi;
+            face[i] = f;
+            hit[i] = (uint8_t)(lo <= hi && !outside);
+        }
+    }
+}
+
+/* RayCamera._draw's runs in C: per column c of w, the pieces j < n (nearest first) cover
+ * rows [p0[c * n + j], p1[c * n + j]) (p0 == p1 == h for none). The column's rows are cut
+ * at 0, h and every piece's p0 and p1 (sorted ascending); each stretch of at least one
+ * row is a run of the nearest piece covering its first row (run_index c * n + j), or of
+ * the background (w * n) where none does. Writes the runs column by column, in row
+ * order, into run_index and run_lengths (room for w * (2 n + 1)); returns their number.
+ * The numpy version's output exactly. */
+int64_t runs_of_pieces(const int64_t *p0, const int64_t *p1, int64_t w, int64_t n, int64_t h,
+                       int64_t *bounds, int64_t *run_index, int64_t *run_lengths)
+{
+    int64_t out = 0;
+    const int64_t m = 2 * n + 2;
+    for (int64_t c = 0; c < w; c++) {
+        const int64_t *a = p0 + c * n, *b = p1 + c * n;
+        bounds[0] = 0;
+        for (int64_t j = 0; j < n; j++) {
+            bounds[1 + j] = a[j];
+            bounds[1 + n + j] = b[j];
+        }
+        bounds[m - 1] = h;
+        for (int64_t i = 1; i < m; i++) {           /* insertion sort: m is small */
+            const int64_t v = bounds[i];
+            int64_t k = i - 1;
+            while (k >= 0 && bounds[k] > v) {
+                bounds[k + 1] = bounds[k];
+                k--;
+            }
+            bounds[k + 1] = v;
+        }
+        for (int64_t i = 0; i + 1 < m; i++) {
+            const int64_t start = bounds[i], len = bounds[i + 1] - start;
+            if (len <= 0)
+                continue;
+            int64_t owner = w * n;
+            for (int64_t j = 0; j < n; j++) {
+                if (a[j] <= start && start < b[j]) {
+                    owner = c * n + j;
+                    break;
+                }
+            }
+            run_index[out] = owner;
+            run_lengths[out] = len;
+            out++;
+        }
+    }
+    return out;
 }
