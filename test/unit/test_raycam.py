@@ -367,3 +367,37 @@ def test_the_c_runs_are_the_numpy_runs():
         for a, b in zip(want, got):
             assert a.dtype == b.dtype and np.array_equal(a, b)
         assert int(got[1].sum()) == w * h                  # every pixel in one run
+
+
+def test_the_c_pieces_are_the_numpy_pieces():
+    """raycam_kernel.c's pieces_of_columns gives numpy's pieces: the same count, order
+    (ties in index order, the undrawn pieces after the drawn ones) and rows, with
+    entries at -inf and +inf (no box side entered or left), primitives above and below
+    the eye, the ground, and depths shared by several primitives."""
+    if raycam._pieces_kernel() is None:
+        pytest.skip("no C compiler: the numpy version is the only one")
+    rng = np.random.default_rng(13)
+    h, cy, fy, near, far = 480, 239.5, 415.7, 0.1, 20.0
+    for trial in range(60):
+        w, k = int(rng.integers(1, 40)), int(rng.integers(1, 12))
+        s_in = rng.uniform(-1.0, 25.0, size=(w, k))
+        s_out = s_in + rng.uniform(-0.5, 5.0, size=(w, k))
+        s_in[rng.random((w, k)) < 0.1] = -np.inf
+        s_out[rng.random((w, k)) < 0.1] = np.inf
+        s_in[:, -1] = s_in[:, 0]                         # equal keys: ties
+        hit = rng.random((w, k)) < 0.8
+        zmin = rng.uniform(-0.2, 1.0, size=k)
+        zmax = zmin + rng.uniform(0.0, 2.5, size=k)
+        ground = np.zeros(k, bool)
+        ground[0] = trial % 2 == 0
+        ez = float(rng.uniform(0.05, 2.0))
+        want = raycam._pieces_numpy(s_in, s_out, hit, zmin, zmax, ground, w, h, cy, fy, ez,
+                                    near, far)
+        got = raycam._pieces_c(s_in, s_out, hit, zmin, zmax, ground, w, h, cy, fy, ez,
+                               near, far)
+        assert want[0] == got[0]
+        for a, b in zip(want[1:], got[1:]):
+            if a is None:
+                assert b is None
+            else:
+                assert a.dtype == b.dtype and np.array_equal(a, b)

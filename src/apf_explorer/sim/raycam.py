@@ -609,31 +609,12 @@ class RayCamera:
         fy, cy, near, far = self.fy, self._cy_now, self.near, self.far
         zmin, zmax = self._zmin[prims], self._zmax[prims]
         # ---- pieces: per column and primitive its front face, and its top (bottom) face
-        # where that is below (above) the eye: rows [r0, r1), and the depth to sort by
-        s_lo, s_hi = np.maximum(s_in, near), np.minimum(s_out, far)
-        key = s_lo + np.where(self._ground[prims], GROUND_KEY, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            front = hit & (s_in >= near) & (s_in <= far)
-            f0 = np.ceil(np.maximum(cy + fy * (ez - zmax) / s_in, 0.0))
-            f1 = np.floor(np.minimum(cy + fy * (ez - zmin) / s_in, h - 1.0)) + 1.0
-            span = hit & (s_hi > s_lo)
-            upper = span & (zmax < ez)
-            u0 = np.ceil(np.clip(cy + fy * (ez - zmax) / s_hi, 0.0, h))
-            u1 = np.floor(np.clip(cy + fy * (ez - zmax) / s_lo, -1.0, h - 1.0)) + 1.0
-            lower = span & (zmin > ez)
-            l0 = np.ceil(np.clip(cy + fy * (ez - zmin) / s_lo, 0.0, h))
-            l1 = np.floor(np.clip(cy + fy * (ez - zmin) / s_hi, -1.0, h - 1.0)) + 1.0
-        r0 = np.stack([f0, u0, l0], axis=2).reshape(w, -1)        # (W, 3K): 3 k + kind
-        r1 = np.stack([f1, u1, l1], axis=2).reshape(w, -1)
-        ok = np.stack([front, upper, lower], axis=2).reshape(w, -1) & (r1 > r0)
-        n_vis = int(ok.sum(axis=1).max()) if ok.size else 0
+        # where that is below (above) the eye: rows [p0, p1), nearest first
+        pieces_of = _pieces_c if self.use_kernel else _pieces_numpy
+        n_vis, order, p0, p1 = pieces_of(s_in, s_out, hit, zmin, zmax, self._ground[prims],
+                                         w, h, cy, fy, ez, near, far)
         if n_vis == 0:
             return self._background()
-        keys = np.where(ok, np.repeat(key, 3, axis=1), np.inf)
-        order = np.argsort(keys, axis=1, kind="stable")[:, :n_vis]    # (W, P) nearest first
-        pok = np.take_along_axis(ok, order, axis=1)
-        p0 = np.where(pok, np.take_along_axis(r0, order, axis=1), h).astype(np.int64)
-        p1 = np.where(pok, np.take_along_axis(r1, order, axis=1), h).astype(np.int64)
         # ---- runs along each column: the nearest piece covering each stretch of rows
         runs_of = _runs_c if self.use_kernel else _runs_numpy
         run_index, run_lengths = runs_of(p0, p1, w, n_vis, h)
@@ -991,6 +972,76 @@ def _paint_kernel():
     return ckernel.load(KERNEL_SOURCE, "paint_runs", ctypes.c_int,
                         [p, p, i64, p, p, p, p, p, p, p, p, i64, i64, p, i64, ctypes.c_int,
                          p, p, p, p])
+
+
+def _pieces_numpy(s_in, s_out, hit, zmin, zmax, ground, w, h, cy, fy, ez, near, far):
+    """Per column (W) and visible primitive (K): its front face, and its top (bottom)
+    face where that is below (above) the eye, as pieces 3 k + kind covering rows
+    [r0, r1); the drawn ones nearest first (the ground behind everything), then the
+    others. (n_vis, order, p0, p1): n_vis the most pieces drawn in one column, order
+    and rows (W, n_vis), p0 = p1 = h for a piece not drawn."""
+    s_lo, s_hi = np.maximum(s_in, near), np.minimum(s_out, far)
+    key = s_lo + np.where(ground, GROUND_KEY, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        front = hit & (s_in >= near) & (s_in <= far)
+        f0 = np.ceil(np.maximum(cy + fy * (ez - zmax) / s_in, 0.0))
+        f1 = np.floor(np.minimum(cy + fy * (ez - zmin) / s_in, h - 1.0)) + 1.0
+        span = hit & (s_hi > s_lo)
+        upper = span & (zmax < ez)
+        u0 = np.ceil(np.clip(cy + fy * (ez - zmax) / s_hi, 0.0, h))
+        u1 = np.floor(np.clip(cy + fy * (ez - zmax) / s_lo, -1.0, h - 1.0)) + 1.0
+        lower = span & (zmin > ez)
+        l0 = np.ceil(np.clip(cy + fy * (ez - zmin) / s_lo, 0.0, h))
+        l1 = np.floor(np.clip(cy + fy * (ez - zmin) / s_hi, -1.0, h - 1.0)) + 1.0
+    r0 = np.stack([f0, u0, l0], axis=2).reshape(w, -1)        # (W, 3K): 3 k + kind
+    r1 = np.stack([f1, u1, l1], axis=2).reshape(w, -1)
+    ok = np.stack([front, upper, lower], axis=2).reshape(w, -1) & (r1 > r0)
+    n_vis = int(ok.sum(axis=1).max()) if ok.size else 0
+    if n_vis == 0:
+        return 0, None, None, None
+    keys = np.where(ok, np.repeat(key, 3, axis=1), np.inf)
+    order = np.argsort(keys, axis=1, kind="stable")[:, :n_vis]    # (W, P) nearest first
+    pok = np.take_along_axis(ok, order, axis=1)
+    p0 = np.where(pok, np.take_along_axis(r0, order, axis=1), h).astype(np.int64)
+    p1 = np.where(pok, np.take_along_axis(r1, order, axis=1), h).astype(np.int64)
+    return n_vis, order, p0, p1
+
+
+def _pieces_kernel():
+    """raycam_kernel.c's pieces_of_columns (apf_explorer.ckernel), or None."""
+    p, i64, d = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+    return ckernel.load(KERNEL_SOURCE, "pieces_of_columns", i64,
+                        [p, p, p, p, p, p, i64, i64, d, d, d, d, d, d, d,
+                         p, p, p, p, p, p, p, p])
+
+
+def _pieces_c(s_in, s_out, hit, zmin, zmax, ground, w, h, cy, fy, ez, near, far):
+    """:func:`_pieces_numpy` by the C kernel (the same arrays), or numpy without one."""
+    fn = _pieces_kernel()
+    k = s_in.shape[1]
+    if fn is None or k == 0:
+        return _pieces_numpy(s_in, s_out, hit, zmin, zmax, ground, w, h, cy, fy, ez,
+                             near, far)
+    s_in = np.ascontiguousarray(s_in, np.float64)
+    s_out = np.ascontiguousarray(s_out, np.float64)
+    hit = np.ascontiguousarray(hit, np.uint8)
+    zmin = np.ascontiguousarray(zmin, np.float64)
+    zmax = np.ascontiguousarray(zmax, np.float64)
+    ground = np.ascontiguousarray(ground, np.uint8)
+    m = 3 * k
+    order, p0, p1 = (np.empty(w * m, np.int64) for _ in range(3))
+    keys, slots = np.empty(m), np.empty(m, np.int64)
+    r0s, r1s, oks = np.empty(w * m), np.empty(w * m), np.empty(w * m, np.uint8)
+    n_vis = fn(s_in.ctypes.data, s_out.ctypes.data, hit.ctypes.data, zmin.ctypes.data,
+               zmax.ctypes.data, ground.ctypes.data, w, k, float(cy), float(fy), float(ez),
+               float(near), float(far), float(h), GROUND_KEY, order.ctypes.data,
+               p0.ctypes.data, p1.ctypes.data, keys.ctypes.data, slots.ctypes.data,
+               r0s.ctypes.data, r1s.ctypes.data, oks.ctypes.data)
+    if n_vis == 0:
+        return 0, None, None, None
+    size = w * n_vis
+    return (int(n_vis), order[:size].reshape(w, n_vis), p0[:size].reshape(w, n_vis),
+            p1[:size].reshape(w, n_vis))
 
 
 def _runs_numpy(p0, p1, w, n_vis, h):

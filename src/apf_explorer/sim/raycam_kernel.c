@@ -278,3 +278,97 @@ int64_t runs_of_pieces(const int64_t *p0, const int64_t *p1, int64_t w, int64_t 
     }
     return out;
 }
+
+/* numpy's maximum and minimum (a NaN first argument wins, as theirs does) and clip */
+static inline double max_np(double a, double b) { return (a >= b || a != a) ? a : b; }
+static inline double min_np(double a, double b) { return (a <= b || a != a) ? a : b; }
+static inline double clip_np(double x, double lo, double hi)
+{
+    if (x != x)
+        return x;
+    return x > lo ? (x < hi ? x : hi) : lo;
+}
+
+/* RayCamera._draw's pieces in C. Per column c of w and visible primitive k of n (its
+ * entry and exit depth s_in, s_out and hit flag (W, n); heights zmin, zmax; ground
+ * flag), its three pieces 3 k + kind (front face, top below the eye, bottom above it)
+ * cover rows [r0, r1) computed as the numpy version does, in float64 operation for
+ * operation; a piece is drawn (ok) when its face is hit within near..far and r1 > r0.
+ * Per column the drawn pieces are ordered by depth key (the primitive's max(s_in, near),
+ * plus ground_key for the ground), ties in index order, then the undrawn ones in index
+ * order (numpy's stable argsort with +inf keys for them). Returns n_vis, the most
+ * pieces drawn in one column, and writes order, p0, p1 (W, n_vis: the first n_vis of
+ * that order; p0 = p1 = h for an undrawn piece); slots and keys are scratch (3 n each).
+ * The caller gives room for W * 3 n in order, p0 and p1, and compacts them to n_vis. */
+int64_t pieces_of_columns(const double *s_in, const double *s_out, const uint8_t *hit,
+                          const double *zmin, const double *zmax, const uint8_t *ground,
+                          int64_t w, int64_t n, double cy, double fy, double ez,
+                          double near, double far, double h, double ground_key,
+                          int64_t *order, int64_t *p0, int64_t *p1, double *keys,
+                          int64_t *slots, double *r0s, double *r1s, uint8_t *oks)
+{
+    const int64_t m = 3 * n;
+    int64_t n_vis = 0;
+    /* pass 1: the pieces' rows and drawn flags, the most drawn in one column */
+    for (int64_t c = 0; c < w; c++) {
+        int64_t count = 0;
+        for (int64_t k = 0; k < n; k++) {
+            const int64_t i = c * n + k;
+            const double si = s_in[i], so = s_out[i];
+            const int hk = hit[i] != 0;
+            const double lo = max_np(si, near), hi = min_np(so, far);
+            const double tz = fy * (ez - zmax[k]), bz = fy * (ez - zmin[k]);
+            double *r0 = r0s + c * m + 3 * k, *r1 = r1s + c * m + 3 * k;
+            uint8_t *ok = oks + c * m + 3 * k;
+            r0[0] = ceil(max_np(cy + tz / si, 0.0));
+            r1[0] = floor(min_np(cy + bz / si, h - 1.0)) + 1.0;
+            r0[1] = ceil(clip_np(cy + tz / hi, 0.0, h));
+            r1[1] = floor(clip_np(cy + tz / lo, -1.0, h - 1.0)) + 1.0;
+            r0[2] = ceil(clip_np(cy + bz / lo, 0.0, h));
+            r1[2] = floor(clip_np(cy + bz / hi, -1.0, h - 1.0)) + 1.0;
+            const int span = hk && hi > lo;
+            ok[0] = (uint8_t)(hk && si >= near && si <= far && r1[0] > r0[0]);
+            ok[1] = (uint8_t)(span && zmax[k] < ez && r1[1] > r0[1]);
+            ok[2] = (uint8_t)(span && zmin[k] > ez && r1[2] > r0[2]);
+            count += ok[0] + ok[1] + ok[2];
+        }
+        if (count > n_vis)
+            n_vis = count;
+    }
+    if (n_vis == 0)
+        return 0;
+    /* pass 2: per column the stable order, its first n_vis pieces' rows */
+    for (int64_t c = 0; c < w; c++) {
+        const double *r0 = r0s + c * m, *r1 = r1s + c * m;
+        const uint8_t *ok = oks + c * m;
+        int64_t drawn = 0;
+        for (int64_t j = 0; j < m; j++) {
+            if (!ok[j])
+                continue;
+            const int64_t k = j / 3;
+            const double key = max_np(s_in[c * n + k], near) + (ground[k] ? ground_key : 0.0);
+            int64_t q = drawn++;                   /* insertion, stable: after equal keys */
+            while (q > 0 && keys[q - 1] > key) {
+                keys[q] = keys[q - 1];
+                slots[q] = slots[q - 1];
+                q--;
+            }
+            keys[q] = key;
+            slots[q] = j;
+        }
+        for (int64_t j = 0; j < m && drawn < n_vis; j++)
+            if (!ok[j])
+                slots[drawn++] = j;
+        for (int64_t q = 0; q < n_vis; q++) {
+            const int64_t j = slots[q];
+            order[c * n_vis + q] = j;
+            if (ok[j]) {
+                p0[c * n_vis + q] = (int64_t)r0[j];
+                p1[c * n_vis + q] = (int64_t)r1[j];
+            } else {
+                p0[c * n_vis + q] = p1[c * n_vis + q] = (int64_t)h;
+            }
+        }
+    }
+    return n_vis;
+}
