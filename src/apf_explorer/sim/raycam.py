@@ -672,7 +672,8 @@ class RayCamera:
         else:
             image, depth = painted
         if side.any():
-            self._cylinder_sides(image, runs, side, gprim, sv, px, py, ez)
+            self._cylinder_sides(image, runs, side, gprim, sv, px, py, ez,
+                                 (run_index, run_lengths, run_start))
         if special.any():                # cylinder caps, textured tops: pixel by pixel
             kinds = runs(special.astype(np.int8), np.int8(0)).ravel()
             sel = np.flatnonzero(kinds)
@@ -875,10 +876,11 @@ class RayCamera:
                     depth.ctypes.data, *filt)
         return (image, depth) if status == 0 else None
 
-    def _cylinder_sides(self, image, runs, side, gprim, sv, px, py, ez):
+    def _cylinder_sides(self, image, runs, side, gprim, sv, px, py, ez, run_table):
         """Smooth shading of cylinder sides: at the point p the normal is p - (centre, zmid),
         so in a column its horizontal part is fixed and its elevation q = dz / radius is
-        linear in the row's slope; shade() written out per pixel for that."""
+        linear in the row's slope; shade() written out per pixel for that (per pixel in
+        raycam_kernel.c's cylinder_sides when the kernel is in use: the same bits)."""
         light = LIGHT_DIRECTION.astype(np.float32)
         radius = self._radius[gprim]
         hx = (px - self._centre[gprim, 0]) / radius
@@ -887,6 +889,27 @@ class RayCamera:
         c0, c1 = cols[0], cols[-1] + 1
         span = (c0, c1)                    # expand only these columns
         f32 = np.float32
+        fn = _cylinder_kernel() if self.use_kernel and image.flags.c_contiguous else None
+        if fn is not None:
+            run_index, run_lengths, run_start = run_table
+            k0, k1 = np.searchsorted(run_start, (c0 * self.camera.height,
+                                                 c1 * self.camera.height))
+            a = _with_fill(np.where(side, light[0] * hx + light[1] * hy, 0.0), f32, 0.0)
+            q0 = _with_fill(np.where(side, (ez - self._zmid[gprim]) / radius, 0.0), f32, 0.0)
+            q1 = _with_fill(np.where(side, -sv / radius, 0.0), f32, 0.0)
+            red = _with_fill(np.where(side, self._colour[gprim, 0], -1.0), f32, -1.0)
+            green = _with_fill(np.where(side, self._colour[gprim, 1], 0.0), f32, 0.0)
+            blue = _with_fill(np.where(side, self._colour[gprim, 2], 0.0), f32, 0.0)
+            run_index = np.ascontiguousarray(run_index, np.int64)
+            run_lengths = np.ascontiguousarray(run_lengths, np.int64)
+            slope = np.ascontiguousarray(self._slope_row.ravel(), f32)
+            fn(run_index.ctypes.data, run_lengths.ctypes.data, int(k0), int(k1),
+               int(c0) * self.camera.height, self.camera.height, a.ctypes.data,
+               q0.ctypes.data, q1.ctypes.data, red.ctypes.data, green.ctypes.data,
+               blue.ctypes.data, slope.ctypes.data, float(light[2]), float(f32(DIFFUSE)),
+               float(f32(SPECULAR)), float(f32(AMBIENT)), image.dtype.itemsize,
+               image.ctypes.data)
+            return
         a = runs(np.where(side, light[0] * hx + light[1] * hy, 0.0).astype(f32), f32(0), span)
         q = runs(np.where(side, (ez - self._zmid[gprim]) / radius, 0.0).astype(f32), f32(0),
                  span)
@@ -1079,6 +1102,14 @@ def _runs_c(p0, p1, w, n_vis, h):
     n = fn(p0.ctypes.data, p1.ctypes.data, w, n_vis, h, bounds.ctypes.data,
            run_index.ctypes.data, run_lengths.ctypes.data)
     return run_index[:n], run_lengths[:n]
+
+
+def _cylinder_kernel():
+    """raycam_kernel.c's cylinder_sides (apf_explorer.ckernel), or None."""
+    p, i64, f = ctypes.c_void_p, ctypes.c_int64, ctypes.c_float
+    return ckernel.load(KERNEL_SOURCE, "cylinder_sides", None,
+                        [p, p, i64, i64, i64, i64, p, p, p, p, p, p, p, f, f, f, f,
+                         ctypes.c_int, p])
 
 
 def _slab_kernel():

@@ -372,3 +372,49 @@ int64_t pieces_of_columns(const double *s_in, const double *s_out, const uint8_t
     }
     return n_vis;
 }
+
+/* RayCamera._cylinder_sides' per-pixel stage in C: the runs k0..k1 (their first pixel
+ * p_start, column-major, row = p % h) of pieces whose red (grey) colour red[k] is >= 0
+ * (the cylinder sides; -1 for any other piece) are shaded as the numpy version does,
+ * in float32 operation for operation:
+ *   q = q0 + q1 * slope_row[row];  inv = 1 / sqrt(1 + q q)
+ *   ndotl = (a + lz q) inv;  spec = max(2 ndotl q inv - lz, 0)
+ *   value = (diffuse max(ndotl, 0) + specular spec spec) red + ambient red
+ * grey (esize 1): min(value, 255) as uint8; colour (esize 4): factor = value /
+ * max(red, 1), each channel min(col_ch factor, 255) as uint8, packed R, G, B, 255. */
+void cylinder_sides(const int64_t *run_index, const int64_t *run_lengths, int64_t k0,
+                    int64_t k1, int64_t p_start, int64_t h, const float *a, const float *q0,
+                    const float *q1, const float *red, const float *green, const float *blue,
+                    const float *slope_row, float lz, float diffuse, float specular,
+                    float ambient, int esize, void *image)
+{
+    int64_t p = p_start;
+    for (int64_t r = k0; r < k1; r++) {
+        const int64_t k = run_index[r], n = run_lengths[r];
+        const float col = red[k];
+        if (!(col >= 0.0f)) {
+            p += n;
+            continue;
+        }
+        const float ak = a[k], qa = q0[k], qb = q1[k];
+        for (int64_t j = 0; j < n; j++, p++) {
+            const float q = qa + qb * slope_row[p % h];
+            const float inv = 1.0f / sqrtf(1.0f + q * q);
+            const float ndotl = (ak + lz * q) * inv;
+            float spec = 2.0f * ndotl * q * inv - lz;
+            spec = spec >= 0.0f ? spec : 0.0f;
+            const float lit = ndotl >= 0.0f ? ndotl : 0.0f;
+            const float value = (diffuse * lit + specular * spec * spec) * col + ambient * col;
+            if (esize == 1) {
+                ((uint8_t *)image)[p] = (uint8_t)(value <= 255.0f ? value : 255.0f);
+            } else {
+                const float factor = value / (col >= 1.0f ? col : 1.0f);
+                const float cr = col * factor, cg = green[k] * factor, cb = blue[k] * factor;
+                const uint32_t vr = (uint8_t)(cr <= 255.0f ? cr : 255.0f);
+                const uint32_t vg = (uint8_t)(cg <= 255.0f ? cg : 255.0f);
+                const uint32_t vb = (uint8_t)(cb <= 255.0f ? cb : 255.0f);
+                ((uint32_t *)image)[p] = vr | (vg << 8) | (vb << 16) | 0xFF000000u;
+            }
+        }
+    }
+}
