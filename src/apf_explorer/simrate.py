@@ -179,6 +179,10 @@ class Thinning:
         self._last = index         # a later tick, or an earlier one after a reset
         return True
 
+    def would_take(self, t):
+        """What :meth:`due` would answer for ``t``, without counting the message."""
+        return self._last is None or int(math.floor(t / self.period + 1e-6)) != self._last
+
 
 class _ThinnedConnection:
     """A publisher's connection to a subscriber that asked for a lower rate: forwards
@@ -204,6 +208,11 @@ class _ThinnedConnection:
             return True
         self.forwarded += 1
         return self._connection.write_data(data)
+
+    def takes(self, data_stamp):
+        """Whether a message of time ``data_stamp`` [s] (its header stamp, or the node's
+        time for a message without one) would be forwarded now."""
+        return self._thinning.would_take(data_stamp)
 
     def __getattr__(self, name):
         return getattr(self._connection, name)
@@ -322,6 +331,32 @@ class _NoDelay(rospy.SubscribeListener):
             impl.connections = [thinned if c is conn else c for c in impl.connections]
 
 
+class _SynchronousPublisher(rospy.Publisher):
+    """rospy's Publisher that does not serialise a message none of its connections
+    would forward: when every subscriber asked for a lower rate (the odometry's 200 Hz
+    /tf, which the mapper takes at 40 Hz and the navigation at 5) and none is due at
+    the message's time. The time is the header stamp, as the thinned connections read
+    it, or for a message without a header this node's clock (read a moment before the
+    connections read it; should the clock move on in between, the message is left out
+    and the next one of the tick goes through). A latched publisher publishes always."""
+
+    def publish(self, *args, **kwds):
+        impl = self.impl
+        conns = impl.connections if impl is not None else None
+        if conns and not impl.is_latch and all(type(c) is _ThinnedConnection for c in conns):
+            msg = args[0] if len(args) == 1 and not kwds else None
+            header = getattr(msg, "header", None) if self.data_class._has_header else None
+            if header is not None:
+                t = header.stamp.secs + 1e-9 * header.stamp.nsecs
+            elif not self.data_class._has_header:
+                t = rospy.get_time()
+            else:
+                t = None
+            if t is not None and not any(c.takes(t) for c in conns):
+                return
+        super().publish(*args, **kwds)
+
+
 def synchronous_publisher(name, data_class, **kwargs):
     """``rospy.Publisher`` without a queue: ``publish`` serialises once and writes to
     each subscriber's socket from the calling thread (rospy's queue_size=None mode; its
@@ -329,12 +364,13 @@ def synchronous_publisher(name, data_class, **kwargs):
     connection (:class:`_NoDelay`). Small messages at a few hundred hertz: a
     subscriber's socket buffer holds seconds of them, so a slow reader does not block
     the publisher; a stalled one would, once its buffer is full. A subscriber that
-    asked for a rate for this topic (:func:`request_rates`) gets that rate."""
+    asked for a rate for this topic (:func:`request_rates`) gets that rate, and a
+    message that no subscriber would take is not serialised (:class:`_SynchronousPublisher`)."""
     kwargs.pop("queue_size", None)
     nodelay = _NoDelay()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
-        pub = rospy.Publisher(name, data_class, queue_size=None, subscriber_listener=nodelay,
-                              **kwargs)
+        pub = _SynchronousPublisher(name, data_class, queue_size=None,
+                                    subscriber_listener=nodelay, **kwargs)
     nodelay.publisher = pub
     return pub

@@ -246,3 +246,64 @@ def test_due_returns_each_tick_once_without_blocking():
     with pytest.raises(TimeJumpedBack):
         ticker.due(0.5)
     assert ticker.due(0.5) == []                 # started again on the new time line
+
+
+def test_a_message_no_thinned_subscriber_would_take_is_not_serialised(monkeypatch):
+    """The synchronous publisher leaves out (without serialising) the messages that every
+    one of its connections, all thinned, would drop; the subscribers get exactly what
+    they got before. Never with an unthinned subscriber, nor for a latched topic."""
+    import io
+    import struct
+    import types
+    from nav_msgs.msg import Odometry
+    from tf2_msgs.msg import TFMessage
+    from apf_explorer.simrate import _SynchronousPublisher, _ThinnedConnection
+
+    def fake_publisher(data_class, conns, latch=False):
+        pub = object.__new__(_SynchronousPublisher)
+        pub.data_class = data_class
+        pub.impl = types.SimpleNamespace(connections=conns, is_latch=latch)
+        return pub
+
+    serialised = []
+
+    def rospy_publish(self, msg):          # what rospy does: serialise, write to each
+        buff = io.BytesIO()
+        msg.serialize(buff)
+        data = struct.pack("<I", buff.tell()) + buff.getvalue()
+        serialised.append(data)
+        for c in self.impl.connections:
+            c.write_data(data)
+    monkeypatch.setattr(rospy.Publisher, "publish", rospy_publish)
+
+    def run(data_class, conns, latch=False, stamped=True):
+        serialised.clear()
+        pub = fake_publisher(data_class, conns, latch)
+        for k in range(200):                                   # 200 Hz, 1 s
+            t = 2.0 + k * 0.005
+            msg = data_class()
+            if stamped:
+                msg.header.stamp = rospy.Time.from_sec(t)
+            else:
+                monkeypatch.setattr(rospy, "get_time", lambda t=t: t)
+            pub.publish(msg)
+        return len(serialised)
+
+    def inner():
+        sent = []
+        return sent, types.SimpleNamespace(write_data=lambda d: sent.append(d) or True)
+
+    (a, ia), (b, ib) = inner(), inner()
+    thinned = [_ThinnedConnection(ia, 40.0, True), _ThinnedConnection(ib, 5.0, True)]
+    assert run(Odometry, thinned) == 40                        # the 5 Hz ticks are in those
+    assert len(a) == 40 and len(b) == 5
+    assert thinned[0].dropped == 0                             # none serialised for nothing
+    (a, ia), (c, ic) = inner(), inner()
+    assert run(Odometry, [_ThinnedConnection(ia, 40.0, True), ic]) == 200   # one takes all
+    assert len(a) == 40 and len(c) == 200
+    (a, ia), = [inner()]
+    assert run(Odometry, [_ThinnedConnection(ia, 40.0, True)], latch=True) == 200
+    assert len(a) == 40
+    (a, ia), = [inner()]                                       # no header: the node's time
+    conn = _ThinnedConnection(ia, 40.0, False, clock=lambda: rospy.get_time())
+    assert run(TFMessage, [conn], stamped=False) == 40 and len(a) == 40
