@@ -209,10 +209,11 @@ class _ThinnedConnection:
         self.forwarded += 1
         return self._connection.write_data(data)
 
-    def takes(self, data_stamp):
-        """Whether a message of time ``data_stamp`` [s] (its header stamp, or the node's
-        time for a message without one) would be forwarded now."""
-        return self._thinning.would_take(data_stamp)
+    def takes(self, stamp):
+        """Whether a message would be forwarded now: one stamped ``stamp`` [s] (its
+        header's), or, for a message without a header (``stamp`` None), one at this
+        connection's clock, as :meth:`write_data` reads them."""
+        return self._thinning.would_take(self._clock() if stamp is None else stamp)
 
     def __getattr__(self, name):
         return getattr(self._connection, name)
@@ -331,30 +332,44 @@ class _NoDelay(rospy.SubscribeListener):
             impl.connections = [thinned if c is conn else c for c in impl.connections]
 
 
-class _SynchronousPublisher(rospy.Publisher):
-    """rospy's Publisher that does not serialise a message none of its connections
-    would forward: when every subscriber asked for a lower rate (the odometry's 200 Hz
-    /tf, which the mapper takes at 40 Hz and the navigation at 5) and none is due at
-    the message's time. The time is the header stamp, as the thinned connections read
-    it, or for a message without a header this node's clock (read a moment before the
-    connections read it; should the clock move on in between, the message is left out
-    and the next one of the tick goes through). A latched publisher publishes always."""
+def _publish_only_wanted(pub):
+    """Make ``pub.publish`` leave out, without serialising, a message that none of its
+    connections would forward: when every subscriber asked for a lower rate (the
+    odometry's 200 Hz /tf, which the mapper takes at 40 Hz and the navigation at 5) and
+    none is due at the message's time. The time is the header stamp, as the thinned
+    connections read it, or for a message without a header the connections' clock
+    (this node's). The decision is taken under the publisher's lock, as rospy writes,
+    and a left-out message still takes its sequence number, so the subscribers get the
+    same messages with the same header.seq. A latched publisher, a call with anything
+    but one message, and a message whose stamp is not a rospy.Time publish as rospy
+    does (and raise as it would). Returns ``pub``."""
+    publish = pub.publish
+    has_header = bool(getattr(getattr(pub, "data_class", None), "_has_header", False))
 
-    def publish(self, *args, **kwds):
-        impl = self.impl
-        conns = impl.connections if impl is not None else None
-        if conns and not impl.is_latch and all(type(c) is _ThinnedConnection for c in conns):
-            msg = args[0] if len(args) == 1 and not kwds else None
-            header = getattr(msg, "header", None) if self.data_class._has_header else None
-            if header is not None:
-                t = header.stamp.secs + 1e-9 * header.stamp.nsecs
-            elif not self.data_class._has_header:
-                t = rospy.get_time()
-            else:
-                t = None
-            if t is not None and not any(c.takes(t) for c in conns):
-                return
-        super().publish(*args, **kwds)
+    def publish_wanted(*args, **kwds):
+        impl = getattr(pub, "impl", None)
+        conns = getattr(impl, "connections", None)
+        if not conns or getattr(impl, "is_latch", True) or len(args) != 1 or kwds \
+                or not isinstance(args[0], getattr(pub, "data_class", ())):
+            return publish(*args, **kwds)
+        stamp = None
+        if has_header:
+            stamp = getattr(getattr(args[0], "header", None), "stamp", None)
+            if not isinstance(stamp, rospy.Time):
+                return publish(*args, **kwds)
+            stamp = stamp.secs + 1e-9 * stamp.nsecs
+        impl.acquire()                   # rospy's publish lock (re-entrant)
+        try:
+            if all(type(c) is _ThinnedConnection for c in conns) \
+                    and not any(c.takes(stamp) for c in conns):
+                impl.seq += 1            # the number rospy would have given it
+                return None
+            return publish(*args, **kwds)
+        finally:
+            impl.release()
+
+    pub.publish = publish_wanted
+    return pub
 
 
 def synchronous_publisher(name, data_class, **kwargs):
@@ -365,12 +380,12 @@ def synchronous_publisher(name, data_class, **kwargs):
     subscriber's socket buffer holds seconds of them, so a slow reader does not block
     the publisher; a stalled one would, once its buffer is full. A subscriber that
     asked for a rate for this topic (:func:`request_rates`) gets that rate, and a
-    message that no subscriber would take is not serialised (:class:`_SynchronousPublisher`)."""
+    message that no subscriber would take is not serialised (:func:`_publish_only_wanted`)."""
     kwargs.pop("queue_size", None)
     nodelay = _NoDelay()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
-        pub = _SynchronousPublisher(name, data_class, queue_size=None,
-                                    subscriber_listener=nodelay, **kwargs)
+        pub = rospy.Publisher(name, data_class, queue_size=None, subscriber_listener=nodelay,
+                              **kwargs)
     nodelay.publisher = pub
-    return pub
+    return _publish_only_wanted(pub)

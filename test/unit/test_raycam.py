@@ -401,3 +401,30 @@ def test_the_c_pieces_are_the_numpy_pieces():
                 assert b is None
             else:
                 assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+def test_the_c_cylinder_sides_colour_each_channel_as_numpy(tmp_path):
+    """cylinder_sides on a colour atlas: trap.world with its cylinders in three distinct
+    channels (0.8, 0.3, 0.1), drawn by the kernel and by numpy, bit for bit."""
+    if raycam._cylinder_kernel() is None:
+        pytest.skip("no C compiler: the numpy version is the only one")
+    text = open(os.path.join(ROOT, "worlds", "trap.world")).read()
+    text = text.replace("<ambient>0.5 0.5 0.5 1</ambient>", "<ambient>0.8 0.3 0.1 1</ambient>")
+    text = text.replace("<diffuse>0.5 0.5 0.5 1</diffuse>", "<diffuse>0.8 0.3 0.1 1</diffuse>")
+    path = tmp_path / "coloured.world"
+    path.write_text(text)
+    world = load_world(str(path))
+    camera = CameraModel(640, 480, 1.047, 0.1, 20.0)
+    fast = raycam.RayCamera(world, camera)
+    slow = raycam.RayCamera(world, camera, use_kernel=False)
+    assert fast.channels == 3
+    # facing cylinder_1 (3.49, -0.02, radius 0.5) from the base, and around it
+    seen = 0
+    for eye, yaw in [((0.0, 0.0, 0.3), 0.0), ((1.5, 1.0, 0.3), -0.5), ((2.0, -1.5, 0.6), 0.8)]:
+        rgb_a, depth_a = fast.render(eye, yaw)
+        rgb_b, depth_b = slow.render(eye, yaw)
+        assert np.array_equal(rgb_a, rgb_b)
+        assert np.array_equal(depth_a, depth_b, equal_nan=True)
+        px = rgb_a.reshape(-1, 3).astype(int)
+        seen += int(((px[:, 0] > px[:, 1] + 40) & (px[:, 1] > px[:, 2] + 20)).sum())
+    assert seen > 1000                     # the coloured sides are in the pictures

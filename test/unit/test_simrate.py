@@ -257,24 +257,27 @@ def test_a_message_no_thinned_subscriber_would_take_is_not_serialised(monkeypatc
     import types
     from nav_msgs.msg import Odometry
     from tf2_msgs.msg import TFMessage
-    from apf_explorer.simrate import _SynchronousPublisher, _ThinnedConnection
-
-    def fake_publisher(data_class, conns, latch=False):
-        pub = object.__new__(_SynchronousPublisher)
-        pub.data_class = data_class
-        pub.impl = types.SimpleNamespace(connections=conns, is_latch=latch)
-        return pub
+    from apf_explorer.simrate import _publish_only_wanted, _ThinnedConnection
 
     serialised = []
 
-    def rospy_publish(self, msg):          # what rospy does: serialise, write to each
-        buff = io.BytesIO()
-        msg.serialize(buff)
-        data = struct.pack("<I", buff.tell()) + buff.getvalue()
-        serialised.append(data)
-        for c in self.impl.connections:
-            c.write_data(data)
-    monkeypatch.setattr(rospy.Publisher, "publish", rospy_publish)
+    def fake_publisher(data_class, conns, latch=False):
+        impl = types.SimpleNamespace(connections=conns, is_latch=latch, seq=0,
+                                     acquire=lambda: None, release=lambda: None)
+        pub = types.SimpleNamespace(data_class=data_class, impl=impl)
+
+        def rospy_publish(msg):            # what rospy does: number, serialise, write
+            impl.seq += 1
+            if data_class._has_header:
+                msg.header.seq = impl.seq
+            buff = io.BytesIO()
+            msg.serialize(buff)
+            data = struct.pack("<I", buff.tell()) + buff.getvalue()
+            serialised.append(data)
+            for c in pub.impl.connections:
+                c.write_data(data)
+        pub.publish = rospy_publish
+        return _publish_only_wanted(pub)
 
     def run(data_class, conns, latch=False, stamped=True):
         serialised.clear()
@@ -297,6 +300,8 @@ def test_a_message_no_thinned_subscriber_would_take_is_not_serialised(monkeypatc
     thinned = [_ThinnedConnection(ia, 40.0, True), _ThinnedConnection(ib, 5.0, True)]
     assert run(Odometry, thinned) == 40                        # the 5 Hz ticks are in those
     assert len(a) == 40 and len(b) == 5
+    seqs = [struct.unpack_from("<I", d, 4)[0] for d in a]      # numbered as if all were sent
+    assert seqs == list(range(1, 201, 5))
     assert thinned[0].dropped == 0                             # none serialised for nothing
     (a, ia), (c, ic) = inner(), inner()
     assert run(Odometry, [_ThinnedConnection(ia, 40.0, True), ic]) == 200   # one takes all
@@ -306,4 +311,5 @@ def test_a_message_no_thinned_subscriber_would_take_is_not_serialised(monkeypatc
     assert len(a) == 40
     (a, ia), = [inner()]                                       # no header: the node's time
     conn = _ThinnedConnection(ia, 40.0, False, clock=lambda: rospy.get_time())
+    assert conn.takes(None)                                    # the connection's own clock
     assert run(TFMessage, [conn], stamped=False) == 40 and len(a) == 40

@@ -189,6 +189,16 @@ int paint_runs(const int64_t *run_index, const int64_t *run_lengths, int64_t n_r
     return p == total ? 0 : -1;
 }
 
+/* numpy's maximum and minimum (a NaN first argument wins, as theirs does) and clip */
+static inline double max_np(double a, double b) { return (a >= b || a != a) ? a : b; }
+static inline double min_np(double a, double b) { return (a <= b || a != a) ? a : b; }
+static inline double clip_np(double x, double lo, double hi)
+{
+    if (x != x)
+        return x;
+    return x > lo ? (x < hi ? x : hi) : lo;
+}
+
 /* RayCamera._slab in C: rays c (W of them, direction dx[c], dy[c] from (ex, ey)) against
  * n convex polygons k, each the edges e of n . p <= o (normals[(k * edges + e) * 2 + 0/1],
  * offsets[k * edges + e]), Cyrus-Beck, in the numpy version's float64 arithmetic
@@ -217,8 +227,8 @@ void slab_rays(const double *normals, const double *offsets, int64_t n, int64_t 
                     lo = t;
                     f = e;
                 }
-                if (den > 0 && !(hi <= t))      /* np.minimum: a NaN t would win */
-                    hi = t;
+                if (den > 0)
+                    hi = min_np(hi, t);           /* np.minimum, NaN and all */
                 if (den == 0 && num < 0)
                     outside = 1;
             }
@@ -277,16 +287,6 @@ int64_t runs_of_pieces(const int64_t *p0, const int64_t *p1, int64_t w, int64_t 
         }
     }
     return out;
-}
-
-/* numpy's maximum and minimum (a NaN first argument wins, as theirs does) and clip */
-static inline double max_np(double a, double b) { return (a >= b || a != a) ? a : b; }
-static inline double min_np(double a, double b) { return (a <= b || a != a) ? a : b; }
-static inline double clip_np(double x, double lo, double hi)
-{
-    if (x != x)
-        return x;
-    return x > lo ? (x < hi ? x : hi) : lo;
 }
 
 /* RayCamera._draw's pieces in C. Per column c of w and visible primitive k of n (its
