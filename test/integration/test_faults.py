@@ -347,9 +347,14 @@ def test_odometry_killed_the_robot_does_not_drive_on(kill_run):
     # the injector kills at 5 s of its own clock, which lags a sim running several times
     # faster than real time by a fraction of a wall second (0.6 s simulated seen)
     assert KILL_ODOMETRY <= died < KILL_ODOMETRY + 1.5, died
-    cmds = kill_run['wheels'].commands()
-    before = [abs(l) + abs(r) for t, l, r in cmds if died - 1.0 <= t < died]
-    assert before and max(before) > 0.1, "the robot was not driving when the odometry died"
+    # driving in the last simulated second before it, on the ground truth's header
+    # stamps (the wheel commands have no header, and their receipt times in this loaded
+    # process can bunch up: CI once saw none at all in that second)
+    before = [abs(m.twist.twist.linear.x) + abs(m.twist.twist.angular.z)
+              for m in kill_run['truth'].messages()
+              if died - 1.0 <= m.header.stamp.to_sec() < died]
+    assert before and max(before) > 0.05, ("the robot was not driving when the odometry "
+                                           "died", died, len(before))
     # at rest from the staleness limit and the braking on, for as long as the launch ran
     # (it may end first), on the ground truth's header stamps (the wheel commands have
     # no header, and receipt times in this process lag a sim faster than real time)

@@ -162,3 +162,43 @@ def test_a_window_that_fails_stops_its_profiler():
     with pytest.raises(RuntimeError, match="the stack died"):
         perf.measure(_Run(), 2.0, 1.0, 10.0, profiler=lambda nodes: Recorder())
     assert stopped == [True]
+
+
+FLAKY_PY_SPY = """#!/bin/sh
+# a py-spy stand-in: the first run panics as py-spy 0.3.14 sometimes does; later runs
+# record until SIGINT, then write a collapsed stack to the -o file
+count="$(cat "$0.count" 2>/dev/null || echo 0)"
+echo $((count + 1)) > "$0.count"
+out=""
+while [ $# -gt 0 ]; do [ "$1" = "-o" ] && out="$2"; shift; done
+if [ "$count" = 0 ]; then
+  echo "thread '<unnamed>' panicked at 'index out of bounds: the len is 2 but the index is 2'"
+  exit 101
+fi
+trap 'echo "main;work (x.py:1) 7" > "$out"; echo "Samples: 7 Errors: 0"; exit 0' INT
+while true; do sleep 0.05; done
+"""
+
+
+def test_a_recorder_that_crashes_mid_window_is_started_again(tmp_path):
+    """py-spy 0.3.14 can panic on a process whose code objects change under it (CI saw it
+    on the simulator): the profiler starts it again on the same process, the node keeps
+    a profile of the rest of the window, and a note says so with py-spy's own line."""
+    fake = tmp_path / "py-spy"
+    fake.write_text(FLAKY_PY_SPY)
+    fake.chmod(0o755)
+    target = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        time.sleep(0.3)
+        rec = profile.Profiler([NodeProc("sim", "sim", target.pid, 0)],
+                               str(tmp_path / "profile"), py_spy=str(fake),
+                               check_period=0.1).start()
+        time.sleep(1.0)
+        written = rec.stop()
+    finally:
+        target.kill()
+        target.wait()
+    assert list(written) == ["sim"], rec.notes
+    assert profile.read_collapsed(written["sim"]) == {("main", "work (x.py:1)"): 7}
+    assert len(rec.notes) == 1 and "started again" in rec.notes[0]
+    assert "panicked at 'index out of bounds" in rec.notes[0]

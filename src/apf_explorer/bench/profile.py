@@ -28,6 +28,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import zlib
 from collections import Counter
 from html import escape
@@ -78,11 +79,28 @@ class Profiler:
     """One py-spy recorder per Python process of ``nodes`` (perf.NodeProc), writing
     ``<out_dir>/<label>.txt``; :meth:`stop` ends them and returns the files written."""
 
-    def __init__(self, nodes, out_dir, rate=100, py_spy=None):
+    def __init__(self, nodes, out_dir, rate=100, py_spy=None, check_period=0.5):
         self.nodes, self.out_dir, self.rate = list(nodes), out_dir, rate
         self.py_spy = py_spy or py_spy_path()
+        self.check_period = check_period
         self.notes = []
-        self._running = []       # (label, path, Popen, log path)
+        self._running = []       # per node: {label, pid, path, parts: [(part, Popen, log)]}
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._watcher = None
+
+    def _record(self, rec):
+        """Start one py-spy recorder for ``rec``'s process, into a part file of its own."""
+        k = len(rec["parts"])
+        part = rec["path"] if k == 0 else "%s.part%d" % (rec["path"], k)
+        log = rec["path"][:-4] + (".py-spy.log" if k == 0 else ".py-spy.%d.log" % k)
+        with open(log, "w") as fh:
+            proc = subprocess.Popen(
+                [self.py_spy, "record", "--pid", str(rec["pid"]), "--rate", str(self.rate),
+                 "--format", "raw", "--threads", "--nonblocking", "-o", part],
+                stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT,
+                preexec_fn=_reset_sigint)
+        rec["parts"].append((part, proc, log))
 
     def start(self):
         os.makedirs(self.out_dir, exist_ok=True)
@@ -90,44 +108,100 @@ class Profiler:
             if not is_python(n.pid):
                 self.notes.append("%s: not a CPython process, not profiled" % n.label)
                 continue
-            path = os.path.join(self.out_dir, safe_name(n.label) + ".txt")
-            log = path[:-4] + ".py-spy.log"
-            with open(log, "w") as fh:
-                proc = subprocess.Popen(
-                    [self.py_spy, "record", "--pid", str(n.pid), "--rate", str(self.rate),
-                     "--format", "raw", "--threads", "--nonblocking", "-o", path],
-                    stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT,
-                    preexec_fn=_reset_sigint)
-            self._running.append((n.label, path, proc, log))
+            rec = {"label": n.label, "pid": n.pid,
+                   "path": os.path.join(self.out_dir, safe_name(n.label) + ".txt"),
+                   "parts": [], "crashes": []}
+            self._record(rec)
+            self._running.append(rec)
+        self._watcher = threading.Thread(target=self._watch, name="profile-watcher",
+                                         daemon=True)
+        self._watcher.start()
         return self
+
+    def _watch(self):
+        """A recorder that ends before stop() (py-spy 0.3.14 sometimes panics reading a
+        code object that changes under it) is started again on the same process, so the
+        node still has a profile of the rest of the window."""
+        while not self._stopping.wait(self.check_period):
+            with self._lock:
+                for rec in self._running:
+                    part, proc, log = rec["parts"][-1]
+                    if proc.poll() is None or not os.path.exists("/proc/%d" % rec["pid"]):
+                        continue
+                    rec["crashes"].append(_last_line(log) or "exit %s" % proc.returncode)
+                    self._record(rec)
 
     def stop(self, timeout=30.0):
         """SIGINT to every recorder (py-spy writes its file on it); {label: path} of the
-        profiles written, a note for each recorder that wrote none."""
-        for _, _, proc, _ in self._running:
+        profiles written (a restarted recorder's parts joined into one), a note for each
+        recorder that wrote none and for each restart."""
+        self._stopping.set()
+        if self._watcher is not None:
+            self._watcher.join()
+        with self._lock:
+            running, self._running = self._running, []
+        for rec in running:
+            proc = rec["parts"][-1][1]
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
         written = {}
-        for label, path, proc, log in self._running:
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            if os.path.exists(path) and os.path.getsize(path) > 0:
+        for rec in running:
+            label, path = rec["label"], rec["path"]
+            for _, proc, _ in rec["parts"]:
+                try:
+                    proc.wait(timeout)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            parts = [p for p, _, _ in rec["parts"] if os.path.exists(p) and os.path.getsize(p) > 0]
+            if rec["crashes"]:
+                self.notes.append("%s: py-spy ended %d time(s) during the window and was "
+                                  "started again (%s)" % (label, len(rec["crashes"]),
+                                                          rec["crashes"][-1]))
+            if parts:
+                if parts != [path]:
+                    _join(parts, path)
                 written[label] = path
-            else:
-                with open(log) as fh:
-                    text = fh.read()
-                if re.search(r"Samples: 0\b", text):
-                    self.notes.append("%s: no samples (idle through the window)" % label)
-                    continue
-                last = [ln.strip() for ln in text.splitlines() if ln.strip()
-                        and "flamegraph.pl" not in ln]
-                self.notes.append("%s: py-spy wrote no profile (%s)"
-                                  % (label, last[-1] if last else "exit %s" % proc.returncode))
-        self._running = []
+                continue
+            log = rec["parts"][-1][2]
+            with open(log) as fh:
+                text = fh.read()
+            if re.search(r"Samples: 0\b", text):
+                self.notes.append("%s: no samples (idle through the window)" % label)
+                continue
+            proc = rec["parts"][-1][1]
+            self.notes.append("%s: py-spy wrote no profile (%s)"
+                              % (label, _last_line(log) or "exit %s" % proc.returncode))
         return written
+
+
+def _last_line(log):
+    """The last meaningful line of a py-spy log (its error), or None."""
+    try:
+        with open(log) as fh:
+            lines = [ln.strip() for ln in fh if ln.strip()]
+    except OSError:
+        return None
+    panics = [ln for ln in lines if "panicked at" in ln]
+    if panics:
+        return panics[0]
+    lines = [ln for ln in lines if "flamegraph.pl" not in ln]
+    return lines[-1] if lines else None
+
+
+def _join(parts, path):
+    """Collapsed-stack files concatenated into ``path`` (each line is 'stack count')."""
+    chunks = []
+    for part in parts:
+        with open(part) as fh:
+            text = fh.read()
+        chunks.append(text if text.endswith("\n") or not text else text + "\n")
+    with open(path + ".joined", "w") as fh:
+        fh.write("".join(chunks))
+    os.replace(path + ".joined", path)
+    for part in parts:
+        if part != path and os.path.exists(part):
+            os.remove(part)
 
 
 def read_collapsed(path):
