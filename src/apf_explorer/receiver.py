@@ -5,10 +5,11 @@ Why
     rospy gives each subscribed connection a thread blocked in ``recv``. At a few hundred
     messages per simulated second (the odometry takes 550: encoders, IMU and its 200 Hz
     clock) each message wakes its own thread, which then has to take the GIL from the
-    others: measured here, 42-44 us of CPU per message received against 16 us for one
-    thread reading the same three sockets (a publisher that sends a tick's messages
-    back to back wakes it once for all of them; /tmp-free microbenchmark in
-    docs/performance.md, ninth round).
+    others. Measured here: 39-50 us of the subscriber's CPU per message with rospy's
+    threads, against 21-27 us with this receiver. The setup was three Float64 topics
+    in bursts of three at 200 Hz, three runs each (docs/performance.md, ninth round).
+    A publisher that sends a tick's messages back to back wakes the one thread once
+    for all of them.
 
 What stays rospy's
     Registration, the master's publisher updates, connecting, the TCPROS handshake and
