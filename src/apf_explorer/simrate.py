@@ -349,7 +349,10 @@ def _publish_only_wanted(pub):
     def publish_wanted(*args, **kwds):
         impl = getattr(pub, "impl", None)
         conns = getattr(impl, "connections", None)
-        if not conns or getattr(impl, "is_latch", True) or len(args) != 1 or kwds \
+        # the common case first, at the cost of one look at the list: a subscriber that
+        # takes every message (checked again under the lock below)
+        if not conns or not all(type(c) is _ThinnedConnection for c in conns) \
+                or getattr(impl, "is_latch", True) or len(args) != 1 or kwds \
                 or not isinstance(args[0], getattr(pub, "data_class", ())):
             return publish(*args, **kwds)
         stamp = None
@@ -360,7 +363,8 @@ def _publish_only_wanted(pub):
             stamp = stamp.secs + 1e-9 * stamp.nsecs
         impl.acquire()                   # rospy's publish lock (re-entrant)
         try:
-            if all(type(c) is _ThinnedConnection for c in conns) \
+            conns = impl.connections     # rospy replaces the list, never edits it
+            if conns and all(type(c) is _ThinnedConnection for c in conns) \
                     and not any(c.takes(stamp) for c in conns):
                 impl.seq += 1            # the number rospy would have given it
                 return None
