@@ -56,7 +56,13 @@ def test_profile_writes_a_flame_graph_and_the_top_functions_of_every_python_node
     assert proc.returncode in (0, 1), proc.stderr[-2000:]
     result = json.loads(out.read_text())
     profiles = result["profiles"]
-    assert {"sim", "odometry", "slam_gmapping"} <= set(profiles), (profiles, result["notes"])
+    # the simulator is busy through any window; a node that py-spy saw idle in every
+    # sample of this short window (the odometry on a loaded CI machine: its one
+    # receiving thread waits in select between messages) is noted as idle instead
+    assert "sim" in profiles, (profiles, result["notes"])
+    for node in ("odometry", "slam_gmapping", "mobile_navigation_node"):
+        assert node in profiles or "%s: no samples (idle through the window)" % node \
+            in result["notes"], (node, profiles, result["notes"])
     assert any(n.startswith("robot_state_publisher: not a CPython process")
                for n in result["notes"]), result["notes"]
     for label, path in profiles.items():
